@@ -1,0 +1,31 @@
+"""`hpc-drake demo|train|evaluate|diagram`: each subcommand lives in its own module."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand -> (module, help). Each module defines add_arguments(parser) and run(args).
+SUBCOMMANDS = {
+    "demo": ("hpc_drake.demo", "run the shipped hierarchy and write runs/demo/"),
+    "train": ("hpc_drake.rl.train", "train a policy from a TOML config"),
+    "evaluate": ("hpc_drake.rl.evaluate", "evaluate a checkpoint over deterministic episodes"),
+    "diagram": ("hpc_drake.diagrams", "render system diagrams to SVG and PNG"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hpc-drake", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    modules = {}
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        modules[name] = module
+        module.add_arguments(sub.add_parser(name, help=help_text))
+    args = parser.parse_args(argv)
+    return modules[args.command].run(args) or 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""The task structure: each task's features (Appendix B order), action dims and children.
+
+This is the one home of the hierarchy. Level 1 tasks are flat skills; a compound task
+lists its primitives (children), which are level-1 skills or compound tasks themselves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# Feature name -> size. Orientations use the continuous 6-D representation (the first two
+# columns of the rotation matrix, Zhou et al. 2019): no wrap-around jump anywhere, unlike
+# roll-pitch-yaw or a rotation vector, and no sign ambiguity, unlike a quaternion.
+FEATURE_SIZES: dict[str, int] = {
+    "touch": 1,  # i_E
+    "ee_position": 3,  # p_E
+    "ee_orientation": 6,  # q_E
+    "finger_angle": 1,  # theta_g
+    "object_position": 3,  # p_obj
+    "destination": 3,  # p_d
+    "reach_target_position": 3,  # p_r
+    "reach_target_orientation": 6,  # q_r
+}
+
+ACTION_NAMES: tuple[str, ...] = ("dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper")
+POSE_ACTIONS = ACTION_NAMES[:6]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    name: str
+    level: int
+    features: tuple[str, ...]
+    action_names: tuple[str, ...]
+    children: tuple[str, ...] = ()
+
+    @property
+    def observation_dim(self) -> int:
+        return sum(FEATURE_SIZES[f] for f in self.features)
+
+    @property
+    def action_dim(self) -> int:
+        return len(self.action_names)
+
+    @property
+    def feature_slices(self) -> dict[str, slice]:
+        return feature_slices(self.features)
+
+    @property
+    def is_compound(self) -> bool:
+        return bool(self.children)
+
+
+def feature_slices(features: tuple[str, ...] | list[str]) -> dict[str, slice]:
+    """Feature name -> slice of the observation vector that lists `features` in order."""
+    slices, start = {}, 0
+    for name in features:
+        if name not in FEATURE_SIZES:
+            raise ValueError(f"unknown feature {name!r}; known: {sorted(FEATURE_SIZES)}")
+        slices[name] = slice(start, start + FEATURE_SIZES[name])
+        start += FEATURE_SIZES[name]
+    return slices
+
+
+_COMMON = ("touch", "ee_position", "ee_orientation", "finger_angle", "object_position")
+_TARGET = ("reach_target_position", "reach_target_orientation")
+
+TASKS: dict[str, TaskSpec] = {
+    spec.name: spec
+    for spec in (
+        TaskSpec("reaching", 1, ("ee_position", "ee_orientation") + _TARGET, POSE_ACTIONS),
+        TaskSpec("grasping", 1, _COMMON, ACTION_NAMES),
+        TaskSpec("releasing", 1, _COMMON + ("destination",), ACTION_NAMES),
+        TaskSpec("picking", 2, _COMMON + _TARGET, ACTION_NAMES, ("reaching", "grasping")),
+        TaskSpec("placing", 2, _COMMON + ("destination",) + _TARGET, ACTION_NAMES, ("reaching", "releasing")),
+        TaskSpec("pick_and_place", 3, _COMMON + ("destination",) + _TARGET, ACTION_NAMES, ("picking", "placing")),
+    )
+}
+
+
+def get_task(name: str) -> TaskSpec:
+    """The TaskSpec called `name`; a clear error for an unknown one."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}; known tasks: {list(TASKS)}") from None
+
+
+def action_indices(child: str, parent: str) -> list[int]:
+    """Which dims of `parent`'s action the child task's action covers, in the child's order."""
+    parent_names = get_task(parent).action_names
+    return [parent_names.index(a) for a in get_task(child).action_names]
