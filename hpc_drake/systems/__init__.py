@@ -1,0 +1,33 @@
+"""The Drake systems of the HPC hierarchy and the builder of a task's compound controller.
+
+`build_compound_controller(task, primitives=None, meta_policy=None, composition="hpc",
+deterministic=True)` is the public entry point; see hpc_drake/systems/compound.py.
+"""
+
+from hpc_drake.systems.blocks import (  # noqa: F401
+    POLICY_PERIOD,
+    ActionSquash,
+    GaussianComposer,
+    MetaPolicySystem,
+    PolicyStepLatch,
+    PrimitiveSystem,
+    StateSiever,
+)
+from hpc_drake.systems.compound import CompoundSpec, build_compound_controller  # noqa: F401
+from hpc_drake.systems.scripted import (  # noqa: F401
+    ScriptedGrasping,
+    ScriptedPickAndPlaceMeta,
+    ScriptedPickingMeta,
+    ScriptedPlacingMeta,
+    ScriptedReaching,
+    ScriptedReleasing,
+    scripted_meta_policy,
+    scripted_primitive,
+)
+
+__all__ = [
+    "POLICY_PERIOD", "ActionSquash", "GaussianComposer", "MetaPolicySystem", "PolicyStepLatch",
+    "PrimitiveSystem", "StateSiever", "CompoundSpec", "build_compound_controller",
+    "ScriptedReaching", "ScriptedGrasping", "ScriptedReleasing", "ScriptedPickingMeta",
+    "ScriptedPlacingMeta", "ScriptedPickAndPlaceMeta", "scripted_primitive", "scripted_meta_policy",
+]

@@ -1,0 +1,233 @@
+"""Save and load primitives (GaussianActor) and meta-policies (WeightActor).
+
+One directory per policy:
+    DIR/policy.pt    torch state_dict (weights and the observation normaliser's buffers)
+    DIR/policy.json  format_version, kind, task, feature_names, action_names, obs_dim, out_dim,
+                     hidden_sizes, training_steps, seed, evaluation, package_version, created, extra
+Writes are atomic: the files are written into a temporary directory next to DIR, which is then
+renamed to DIR (an existing DIR is moved aside first and removed only once the new one is in
+place). For a meta_policy, action_names are the names of the primitives it weighs.
+Shipped checkpoints live in training/checkpoints/<task>/ (default_checkpoint_dir).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import pathlib
+import shutil
+import tempfile
+from typing import Any
+
+import torch
+
+from hpc_drake import __version__
+from hpc_drake.rl.networks import GaussianActor, WeightActor
+from hpc_drake.tasks.spec import FEATURE_SIZES
+
+FORMAT_VERSION = 1
+KINDS = {"primitive": GaussianActor, "meta_policy": WeightActor}
+WEIGHTS_FILE, METADATA_FILE = "policy.pt", "policy.json"
+DEFAULT_CHECKPOINT_ROOT = pathlib.Path(__file__).resolve().parent.parent / "training" / "checkpoints"
+_REQUIRED = {
+    "format_version": int, "kind": str, "task": str, "feature_names": list, "action_names": list,
+    "obs_dim": int, "out_dim": int, "hidden_sizes": list, "training_steps": int, "seed": int,
+    "package_version": str, "created": str,
+}
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, corrupt, of an unknown format, or not the one expected."""
+
+
+def default_checkpoint_dir(task: str) -> pathlib.Path:
+    """Where the shipped checkpoint of `task` (its primitive or its meta-policy) lives."""
+    return DEFAULT_CHECKPOINT_ROOT / task
+
+
+def _obs_dim(feature_names) -> int:
+    unknown = [f for f in feature_names if f not in FEATURE_SIZES]
+    if unknown:
+        raise CheckpointError(f"unknown feature names {unknown}; known: {sorted(FEATURE_SIZES)}")
+    return sum(FEATURE_SIZES[f] for f in feature_names)
+
+
+def _out_dim(module) -> int:
+    return module.act_dim if isinstance(module, GaussianActor) else module.num_primitives
+
+
+def save_policy(directory, module, *, kind, task, feature_names, action_names, hidden_sizes,
+                training_steps, seed, evaluation=None, extra=None) -> pathlib.Path:
+    """Write `module` and its metadata to `directory` atomically; returns the directory."""
+    directory = pathlib.Path(directory)
+    if kind not in KINDS:
+        raise CheckpointError(f"kind must be one of {list(KINDS)}, got {kind!r}")
+    if not isinstance(module, KINDS[kind]):
+        raise CheckpointError(f"a {kind} checkpoint holds a {KINDS[kind].__name__}, got {type(module).__name__}")
+    feature_names, action_names = list(feature_names), list(action_names)
+    hidden_sizes = [int(h) for h in hidden_sizes]
+    obs_dim = _obs_dim(feature_names)
+    if module.obs_dim != obs_dim:
+        raise CheckpointError(f"module.obs_dim is {module.obs_dim} but feature_names {feature_names} add up to {obs_dim}")
+    if _out_dim(module) != len(action_names):
+        raise CheckpointError(f"module's output has {_out_dim(module)} dims but {len(action_names)} action_names given")
+    if tuple(hidden_sizes) != tuple(module.hidden):
+        raise CheckpointError(f"hidden_sizes {hidden_sizes} differ from the module's {list(module.hidden)}")
+    if evaluation is not None and not isinstance(evaluation, dict):
+        raise CheckpointError(f"evaluation must be a dict or None, got {type(evaluation).__name__}")
+    metadata = {
+        "format_version": FORMAT_VERSION,
+        "kind": kind,
+        "task": str(task),
+        "feature_names": feature_names,
+        "action_names": action_names,
+        "obs_dim": obs_dim,
+        "out_dim": len(action_names),
+        "hidden_sizes": hidden_sizes,
+        "training_steps": int(training_steps),
+        "seed": int(seed),
+        "evaluation": evaluation,
+        "package_version": __version__,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "extra": extra,
+    }
+    try:
+        text = json.dumps(metadata, indent=2, sort_keys=False, allow_nan=False)
+    except (TypeError, ValueError) as error:
+        raise CheckpointError(f"evaluation/extra must be plain JSON (no NaN): {error}") from None
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=directory.parent))
+    try:
+        os.chmod(tmp, 0o755)  # mkdtemp makes it private; checkpoints are shared artefacts
+        state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
+        torch.save(state, tmp / WEIGHTS_FILE)
+        (tmp / METADATA_FILE).write_text(text + "\n")
+        _fsync_dir_files(tmp)
+        _replace_dir(tmp, directory)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return directory
+
+
+def _fsync_dir_files(path: pathlib.Path) -> None:
+    for f in path.iterdir():
+        with open(f, "rb") as handle:
+            os.fsync(handle.fileno())
+
+
+def _replace_dir(new: pathlib.Path, target: pathlib.Path) -> None:
+    """Rename `new` to `target`; an existing target is moved aside first, restored on failure."""
+    if not target.exists():
+        os.rename(new, target)
+        return
+    old = pathlib.Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
+    os.rmdir(old)
+    os.rename(target, old)
+    try:
+        os.rename(new, target)
+    except BaseException:
+        os.rename(old, target)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _read_metadata(directory: pathlib.Path) -> dict:
+    path = directory / METADATA_FILE
+    if not directory.is_dir():
+        raise CheckpointError(f"checkpoint directory {directory} does not exist")
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint file {path} does not exist")
+    try:
+        metadata = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise CheckpointError(f"{path}: corrupt JSON ({error})") from None
+    if not isinstance(metadata, dict):
+        raise CheckpointError(f"{path}: expected a JSON object, got {type(metadata).__name__}")
+    if metadata.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path}: field 'format_version' is {metadata.get('format_version')!r}; this package reads {FORMAT_VERSION}"
+        )
+    for field, kind in _REQUIRED.items():
+        if field not in metadata:
+            raise CheckpointError(f"{path}: field {field!r} is missing")
+        if not isinstance(metadata[field], kind) or isinstance(metadata[field], bool):
+            raise CheckpointError(f"{path}: field {field!r} should be a {kind.__name__}, got {metadata[field]!r}")
+    if metadata["kind"] not in KINDS:
+        raise CheckpointError(f"{path}: field 'kind' is {metadata['kind']!r}, expected one of {list(KINDS)}")
+    try:
+        obs_dim = _obs_dim(metadata["feature_names"])
+    except CheckpointError as error:
+        raise CheckpointError(f"{path}: field 'feature_names': {error}") from None
+    if obs_dim != metadata["obs_dim"]:
+        raise CheckpointError(f"{path}: field 'obs_dim' is {metadata['obs_dim']} but feature_names add up to {obs_dim}")
+    if len(metadata["action_names"]) != metadata["out_dim"]:
+        raise CheckpointError(f"{path}: field 'out_dim' is {metadata['out_dim']} but there are "
+                              f"{len(metadata['action_names'])} action_names")
+    return metadata
+
+
+def load_policy(directory, *, kind=None, task=None, feature_names=None, action_names=None):
+    """-> (module in eval mode, metadata dict). CheckpointError names the file and field."""
+    directory = pathlib.Path(directory)
+    metadata = _read_metadata(directory)
+    json_path = directory / METADATA_FILE
+    for field, expected in (("kind", kind), ("task", task), ("feature_names", feature_names),
+                            ("action_names", action_names)):
+        if expected is None:
+            continue
+        expected = list(expected) if field.endswith("names") else expected
+        if metadata[field] != expected:
+            raise CheckpointError(f"{json_path}: field {field!r} is {metadata[field]!r}, expected {expected!r}")
+    module = KINDS[metadata["kind"]](metadata["obs_dim"], metadata["out_dim"], tuple(metadata["hidden_sizes"]))
+    weights_path = directory / WEIGHTS_FILE
+    if not weights_path.is_file():
+        raise CheckpointError(f"checkpoint file {weights_path} does not exist")
+    try:
+        state = torch.load(weights_path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises several types for a corrupt file
+        raise CheckpointError(f"{weights_path}: corrupt weights ({type(error).__name__}: {error})") from None
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{weights_path}: expected a state_dict, got {type(state).__name__}")
+    try:
+        module.load_state_dict(state, strict=True)
+    except RuntimeError as error:
+        first = str(error).strip().splitlines()
+        raise CheckpointError(
+            f"{weights_path}: weights do not fit the network described by {json_path} "
+            f"(obs_dim, out_dim, hidden_sizes): {' '.join(first[:3])}"
+        ) from None
+    module.eval()
+    return module, metadata
+
+
+def update_evaluation(directory, evaluation: dict) -> None:
+    """Rewrite the JSON's `evaluation` field atomically (temp file in DIR, then os.replace)."""
+    directory = pathlib.Path(directory)
+    if not isinstance(evaluation, dict):
+        raise CheckpointError(f"evaluation must be a dict, got {type(evaluation).__name__}")
+    metadata = _read_metadata(directory)
+    metadata["evaluation"] = evaluation
+    try:
+        text = json.dumps(metadata, indent=2, allow_nan=False)
+    except (TypeError, ValueError) as error:
+        raise CheckpointError(f"evaluation must be plain JSON (no NaN): {error}") from None
+    fd, tmp = tempfile.mkstemp(prefix=f".{METADATA_FILE}.tmp-", dir=directory)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text + "\n")
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(tmp, (directory / METADATA_FILE).stat().st_mode & 0o777)  # mkstemp makes it 0600
+        os.replace(tmp, directory / METADATA_FILE)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def describe(metadata: dict[str, Any]) -> str:
+    """One line for logs: kind, task, steps, evaluation."""
+    return (f"{metadata['kind']} for {metadata['task']} ({metadata['training_steps']} steps, seed "
+            f"{metadata['seed']}, evaluation {metadata.get('evaluation')})")

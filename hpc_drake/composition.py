@@ -1,0 +1,240 @@
+"""Composition of primitives' pre-tanh Gaussians: the paper's equation (2), numpy and torch.
+
+Each primitive i proposes a diagonal Gaussian N(mu_i, s_i^2) over its own action dims
+`action_indices[i]` of the composite action (size `action_dim`); the meta-policy gives
+non-negative weights, normalised to w (sum 1) here. For each composite dim j, C_j is the set
+of primitives covering j and W_j = sum_{i in C_j} w_i.
+
+- "hpc" (the paper's eq. 2):
+      mean_j  = W_j * sum_{i in C_j} w_i mu_ij / s_ij^2  /  sum_{i in C_j} w_i / s_ij^2
+      std_j^2 = W_j / sum_{i in C_j} w_i / s_ij^2
+  A dim whose covering primitives all have weight 0 (W_j = 0; the weights as a whole are not
+  all zero) is 0/0 in eq. (2). We give it mean 0, std 1: the limit of the mean as W_j -> 0 is
+  0, and (0, 1) is exactly what "binary" gives a dim the chosen primitive does not cover, so
+  "binary" is "hpc" with one-hot weights. The value is finite and its gradients are finite
+  (zero) -- a meta-policy that puts no weight on any primitive covering a dim gets no
+  preference for that dim.
+- "mcp" (Peng et al. 2019, the ablation): every primitive is padded to all dims with mean 0,
+  std `pad_std`, then
+      mean_j  = sum_i w_i mu_ij / s_ij^2 / sum_i w_i / s_ij^2,   std_j^2 = 1 / sum_i w_i / s_ij^2.
+- "binary" (the ablation): weights become one-hot at their argmax (ties: the first), then
+  "hpc"; a dim the chosen primitive does not cover gets mean 0, std 1. The argmax has no
+  gradient, so d(output)/d(weights) is zero under this rule.
+
+numpy in -> numpy (float64) out; any torch tensor in -> torch out (dtype and device of the
+first torch input), batched over a leading dim, differentiable w.r.t. means, stds and weights.
+Both paths run the same vectorised arithmetic: the primitives' dims are concatenated (K = sum
+of their sizes) and scattered onto the composite dims by a cached (K, action_dim) 0/1 matrix,
+so there is no Python loop over the batch, and none over the primitives beyond concatenation.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+RULES = ("hpc", "mcp", "binary")
+
+try:  # torch is a dependency, but keep the numpy path importable without it
+    import torch
+except ImportError:  # pragma: no cover
+    torch = None
+
+
+def _is_torch(x: Any) -> bool:
+    return torch is not None and isinstance(x, torch.Tensor)
+
+
+@functools.lru_cache(maxsize=256)
+def _structure(action_indices: tuple[tuple[int, ...], ...], action_dim: int):
+    """Checks the coverage structure once and returns its matrices (numpy, float64).
+
+    owner (K,): which primitive each concatenated dim belongs to;
+    scatter (K, D): 1 where concatenated dim k is composite dim j;
+    coverage (P, D): 1 where primitive i covers composite dim j.
+    """
+    if isinstance(action_dim, bool) or not isinstance(action_dim, (int, np.integer)) or action_dim < 1:
+        raise ValueError(f"action_dim must be a positive integer, got {action_dim!r}")
+    if len(action_indices) == 0:
+        raise ValueError("action_indices is empty: at least one primitive is needed")
+    owner, columns = [], []
+    coverage = np.zeros((len(action_indices), action_dim))
+    for i, indices in enumerate(action_indices):
+        if len(indices) == 0:
+            raise ValueError(f"action_indices[{i}] is empty: primitive {i} covers no action dim")
+        for j in indices:
+            if isinstance(j, bool) or not isinstance(j, (int, np.integer)):
+                raise ValueError(f"action_indices[{i}] holds {j!r}, not an integer index")
+            if not 0 <= j < action_dim:
+                raise ValueError(f"action_indices[{i}] holds index {j}, out of range for action_dim {action_dim}")
+        if len(set(indices)) != len(indices):
+            raise ValueError(f"action_indices[{i}] = {list(indices)} holds duplicate indices")
+        owner += [i] * len(indices)
+        columns += list(indices)
+        coverage[i, list(indices)] = 1.0
+    uncovered = np.flatnonzero(coverage.sum(0) == 0)
+    if uncovered.size:
+        raise ValueError(f"composite action dims {uncovered.tolist()} are covered by no primitive")
+    scatter = np.zeros((len(owner), action_dim))
+    scatter[np.arange(len(owner)), columns] = 1.0
+    sizes = tuple(len(ix) for ix in action_indices)
+    return np.array(owner), scatter, coverage, sizes
+
+
+@functools.lru_cache(maxsize=256)
+def _torch_structure(key, action_dim, dtype, device):
+    owner, scatter, coverage, _ = _structure(key, action_dim)
+    return (
+        torch.as_tensor(owner, device=device),
+        torch.as_tensor(scatter, dtype=dtype, device=device),
+        torch.as_tensor(coverage, dtype=dtype, device=device),
+    )
+
+
+def _normalise_indices(action_indices) -> tuple[tuple[int, ...], ...]:
+    """A hashable key for the structure cache (np.int64 hashes and compares like int)."""
+    try:
+        return tuple(map(tuple, action_indices))
+    except TypeError:
+        raise ValueError("action_indices must be a sequence of sequences of integers") from None
+
+
+def compose(
+    means: Sequence,
+    stds: Sequence,
+    weights,
+    action_indices: Sequence[Sequence[int]],
+    action_dim: int,
+    rule: str = "hpc",
+    pad_std: float = 100.0,
+):
+    """Compose P primitives' Gaussians into one over `action_dim` dims; returns (mean, std).
+
+    means[i], stds[i]: shape (len(action_indices[i]),) or (B, len(action_indices[i]));
+    weights: (P,) or (B, P), non-negative, not all zero (per row), normalised inside; unbatched
+    weights with batched means apply to every row. See the module docstring for the rules.
+    Raises ValueError naming the problem for bad input.
+    """
+    if rule not in RULES:
+        raise ValueError(f"unknown composition rule {rule!r}; expected one of {RULES}")
+    key = _normalise_indices(action_indices)
+    owner, scatter, coverage, sizes = _structure(key, action_dim)
+    num = len(sizes)
+    if not isinstance(means, (list, tuple)) or not isinstance(stds, (list, tuple)):
+        raise ValueError("means and stds must be lists (one array per primitive)")
+    if len(means) != num or len(stds) != num:
+        raise ValueError(
+            f"{len(action_indices)} primitives in action_indices but {len(means)} means and {len(stds)} stds"
+        )
+    if rule == "mcp" and not (isinstance(pad_std, (int, float)) and math.isfinite(pad_std) and pad_std > 0):
+        raise ValueError(f"pad_std must be a positive finite number, got {pad_std!r}")
+    use_torch = any(_is_torch(x) for x in (*means, *stds, weights))
+    if use_torch:
+        return _compose_torch(means, stds, weights, key, action_dim, sizes, rule, float(pad_std))
+    means = [np.asarray(m, dtype=float) for m in means]
+    stds = [np.asarray(s, dtype=float) for s in stds]
+    weights = np.asarray(weights, dtype=float)
+    _check_shapes(means, stds, weights, sizes)
+    mu, s = np.concatenate(means, -1), np.concatenate(stds, -1)
+    _check_values(bool(np.isfinite(mu).all()), bool(((s > 0) & (s < np.inf)).all()),
+                  bool(((weights >= 0) & (weights < np.inf)).all()), bool((weights.sum(-1) > 0).all()))
+    w = weights / weights.sum(-1, keepdims=True)
+    if rule == "binary":
+        w = np.eye(num)[np.argmax(w, -1)]
+    wk = w[..., owner]  # each concatenated dim's weight
+    precision = wk / (s * s)
+    numer, denom = (precision * mu) @ scatter, precision @ scatter
+    if rule == "mcp":
+        denom = denom + (w @ (1.0 - coverage)) / (pad_std * pad_std)
+        mean, var = numer / denom, 1.0 / denom
+    else:
+        covered_weight = w @ coverage  # W_j
+        ok = denom > 0
+        safe = np.where(ok, denom, 1.0)
+        mean = np.where(ok, covered_weight * numer / safe, 0.0)
+        var = np.where(ok, covered_weight / safe, 1.0)
+    return mean, np.sqrt(var)
+
+
+def _check_shapes(means, stds, weights, sizes):
+    """The common batch size (None when unbatched); ValueError on any shape mismatch."""
+    batch_shapes = set()
+    for i, (m, s, k) in enumerate(zip(means, stds, sizes)):
+        if tuple(m.shape) != tuple(s.shape):
+            raise ValueError(f"means[{i}] has shape {tuple(m.shape)} but stds[{i}] has shape {tuple(s.shape)}")
+        if m.ndim not in (1, 2) or m.shape[-1] != k:
+            raise ValueError(
+                f"means[{i}] has shape {tuple(m.shape)}; expected ({k},) or (B, {k}) for its {k} action indices"
+            )
+        batch_shapes.add(tuple(m.shape[:-1]))
+    if len(batch_shapes) != 1:
+        raise ValueError(f"primitives disagree on the batch shape: {sorted(batch_shapes)}")
+    (batch_shape,) = batch_shapes
+    num = len(sizes)
+    if weights.ndim not in (1, 2) or weights.shape[-1] != num:
+        raise ValueError(f"weights have shape {tuple(weights.shape)}; expected ({num},) or (B, {num})")
+    if weights.ndim == 2 and (tuple(weights.shape[:-1]) != batch_shape):
+        raise ValueError(
+            f"weights have shape {tuple(weights.shape)} but the means' batch shape is {batch_shape or 'unbatched'}"
+        )
+    return batch_shape[0] if batch_shape else None
+
+
+def _check_values(means_finite: bool, stds_ok: bool, weights_ok: bool, sums_positive: bool) -> None:
+    if not means_finite:
+        raise ValueError("means contain NaN or infinite values")
+    if not stds_ok:
+        raise ValueError("stds must be finite and > 0 (got a value <= 0, NaN or infinite)")
+    if not weights_ok:
+        raise ValueError("weights must be finite and >= 0 (got a negative, NaN or infinite weight)")
+    if not sums_positive:
+        raise ValueError("weights are all zero (in at least one batch row): nothing to normalise")
+
+
+def _compose_torch(means, stds, weights, key, action_dim, sizes, rule, pad_std):
+    ref = next(x for x in (*means, *stds, weights) if _is_torch(x))
+    dtype = ref.dtype if ref.dtype.is_floating_point else torch.get_default_dtype()
+    device = ref.device
+
+    def as_tensor(x):
+        if _is_torch(x) and x.dtype == dtype and x.device == device:
+            return x
+        return torch.as_tensor(x, dtype=dtype, device=device)
+
+    means = [as_tensor(m) for m in means]
+    stds = [as_tensor(s) for s in stds]
+    weights = as_tensor(weights)
+    _check_shapes(means, stds, weights, sizes)
+    owner, scatter, coverage = _torch_structure(key, action_dim, dtype, device)
+    mu = torch.cat(means, -1) if len(means) > 1 else means[0]
+    s = torch.cat(stds, -1) if len(stds) > 1 else stds[0]
+    weight_sums = weights.sum(-1, keepdim=True)
+    with torch.no_grad():  # all value checks in one synchronisation (min/max propagate NaN)
+        mu_lo, mu_hi = torch.aminmax(mu)
+        s_lo, s_hi = torch.aminmax(s)
+        w_lo, w_hi = torch.aminmax(weights)
+        stats = torch.stack([mu_lo, mu_hi, s_lo, s_hi, w_lo, w_hi, weight_sums.min()]).tolist()
+    _check_values(
+        -math.inf < stats[0] and stats[1] < math.inf,
+        stats[2] > 0 and stats[3] < math.inf,
+        stats[4] >= 0 and stats[5] < math.inf,
+        stats[6] > 0,
+    )
+    w = weights / weight_sums
+    if rule == "binary":
+        w = torch.zeros_like(w).scatter_(-1, w.argmax(-1, keepdim=True), 1.0)
+    precision = w.index_select(-1, owner) / (s * s)
+    numer, denom = (precision * mu) @ scatter, precision @ scatter
+    if rule == "mcp":
+        denom = denom + (w @ (1.0 - coverage)) / (pad_std * pad_std)
+        return numer / denom, denom.rsqrt()
+    # W_j = 0 (no weight on any primitive covering j): denom = numer = W_j = 0 there; adding 1
+    # to the denominator gives mean 0, and adding 1 to the variance gives std 1 (module doc).
+    # `empty` is a constant, so gradients stay finite.
+    empty = (denom <= 0).to(dtype)
+    safe = denom + empty
+    covered_weight = w @ coverage
+    return covered_weight * numer / safe, (covered_weight / safe + empty).sqrt()

@@ -1,0 +1,84 @@
+"""TaskFeatures: plant state + contact results -> the task's observation (Appendix B features).
+
+Output ports (both cached, computed only when pulled: by the compound controller at its
+policy tick and by the env after each step):
+  snapshot     (abstract Snapshot): every quantity the tasks' rewards need
+  observation  (vector): the task's features in table order (hpc_drake.tasks.features)
+The sampled reaching target (reaching task) is a numeric parameter, set per episode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from hpc_drake.tasks.base import R_DOWN
+from hpc_drake.tasks.features import Snapshot, observation
+
+
+def bodies_touch(contact_results, body, others) -> bool:
+    """Whether `body` (a BodyIndex) is in point contact with any BodyIndex in `others`."""
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        a, b = info.bodyA_index(), info.bodyB_index()
+        if (a == body and b in others) or (b == body and a in others):
+            return True
+    return False
+
+
+class TaskFeatures(LeafSystem):
+    def __init__(self, workcell, task):
+        super().__init__()
+        self._wc = workcell
+        self._task = task
+        self._spec = task.spec
+        self._context = workcell.plant.CreateDefaultContext()  # our own, for kinematics
+        plant = workcell.plant
+        self._state_port = self.DeclareVectorInputPort(
+            "plant_state", plant.num_positions() + plant.num_velocities())
+        self._contact_port = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate())
+        # [p_r (3), R_r (9, row-major)]: the sampled reaching target (used by reaching only)
+        self._target_index = self.DeclareNumericParameter(
+            BasicVector(np.concatenate([np.zeros(3), R_DOWN.ravel()])))
+        self.DeclareAbstractOutputPort(
+            "snapshot", lambda: AbstractValue.Make(self._make_snapshot_placeholder()),
+            self._calc_snapshot)
+        snapshot_ticket = {self.all_input_ports_ticket(), self.all_parameters_ticket()}
+        self._snapshot_port = self.get_output_port(0)
+        self.DeclareVectorOutputPort("observation", self._spec.observation_dim,
+                                     self._calc_observation, snapshot_ticket)
+
+    @staticmethod
+    def _make_snapshot_placeholder() -> Snapshot:
+        z = np.zeros(3)
+        return Snapshot(False, z, np.eye(3), 0.0, z, z, z, z, np.eye(3))
+
+    def set_reach_target(self, context, position, rotation) -> None:
+        """Set the fixed reaching target (a parameter) in this system's context."""
+        value = np.concatenate([np.asarray(position, float), np.asarray(rotation, float).ravel()])
+        if value.shape != (12,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"reach target must be a finite position (3,) and rotation (3, 3)")
+        context.get_mutable_numeric_parameter(self._target_index).SetFromVector(value)
+
+    def _calc_snapshot(self, context, output):
+        wc, pc = self._wc, self._context
+        wc.plant.SetPositionsAndVelocities(pc, self._state_port.Eval(context))
+        ee_p, ee_R = wc.ee_pose(pc)
+        box_p, _ = wc.box_pose(pc)
+        destination = wc.destination(pc)
+        target = context.get_numeric_parameter(self._target_index).get_value()
+        reach_p, reach_R = self._task.reach_target(box_p, destination, target[:3],
+                                                   target[3:].reshape(3, 3))
+        output.set_value(Snapshot(
+            touch=bodies_touch(self._contact_port.Eval(context), wc.box_body.index(),
+                               wc.hand_bodies),
+            ee_position=ee_p, ee_rotation=ee_R, finger_angle=wc.finger_angle(pc),
+            object_position=box_p, object_velocity=wc.box_velocity(pc)[3:],
+            destination=destination,
+            reach_target_position=np.asarray(reach_p, float),
+            reach_target_rotation=np.asarray(reach_R, float)))
+
+    def _calc_observation(self, context, output):
+        output.SetFromVector(observation(self._spec, self._snapshot_port.Eval(context)))

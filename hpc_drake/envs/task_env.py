@@ -1,0 +1,204 @@
+"""HpcTaskEnv: a Gymnasium env over one Drake Diagram (station + task features [+ controller]).
+
+    flat:  env action (6/7-D, [-1, 1]) ------------------------------> action_to_target
+    meta:  env action (weights) -> compound controller (primitives, composer, squash) -> action_to_target
+    plant state, contact results -> task_features -> observation (-> the controller, and the env)
+
+The Diagram is built once; `reset` copies a stored default context and sets the sampled
+positions (no rebuild, no re-parsing). One env step = one 50 ms policy step.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from hpc_drake.control.station import DEFAULT_CONTROLLER_PERIOD, add_station
+from hpc_drake.envs.features_system import TaskFeatures
+from hpc_drake.robot import scene
+from hpc_drake.robot.kinematics import solve_ik
+from hpc_drake.robot.workcell import DEFAULT_TIME_STEP
+from hpc_drake.tasks import make_task
+from hpc_drake.tasks.spec import FEATURE_SIZES
+
+MODES = ("flat", "meta")
+SETTLE_STEPS_HELD = 2  # policy steps with a zero action after placing the box in the hand
+IK_TOLERANCE = 1e-4  # a sampled start pose whose IK residual is larger is resampled
+MAX_RESET_TRIES = 50
+
+
+class HpcTaskEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
+                 deterministic: bool = False, render_mode: str | None = None,
+                 reward_shaping: bool = False, max_episode_steps: int | None = None,
+                 time_step: float = DEFAULT_TIME_STEP,
+                 controller_period: float = DEFAULT_CONTROLLER_PERIOD, meshcat=None):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.task = make_task(task, reward_shaping=reward_shaping)
+        self.spec_task = self.task.spec
+        if mode == "meta" and not self.spec_task.is_compound:
+            raise ValueError(f"mode='meta' needs a compound task (picking, placing, pick_and_place); "
+                             f"{task!r} is a level-1 skill: use mode='flat'")
+        self.mode, self.composition, self.deterministic = mode, composition, deterministic
+        self.render_mode = render_mode
+        self.max_episode_steps = max_episode_steps or self.task.max_steps
+        self.feature_slices = self.spec_task.feature_slices
+
+        self._build(primitives, time_step, controller_period, meshcat)
+        obs_dim = self.spec_task.observation_dim
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float64)
+        if mode == "flat":
+            self.action_space = gym.spaces.Box(-1.0, 1.0, (self.spec_task.action_dim,), np.float32)
+        else:
+            self.action_space = gym.spaces.Box(0.0, 1.0, (len(self.spec_task.children),), np.float32)
+        self._steps = 0
+
+    # ---- construction ---------------------------------------------------------------------------
+    def _build(self, primitives, time_step, controller_period, meshcat):
+        builder = DiagramBuilder()
+        st = add_station(builder, time_step=time_step, controller_period=controller_period,
+                         action_size=7 if self.spec_task.action_dim == 7 else 6)
+        plant = st.workcell.plant
+        features = builder.AddNamedSystem("task_features", TaskFeatures(st.workcell, self.task))
+        builder.Connect(plant.get_state_output_port(), features.GetInputPort("plant_state"))
+        builder.Connect(plant.get_contact_results_output_port(),
+                        features.GetInputPort("contact_results"))
+        builder.ExportOutput(features.GetOutputPort("observation"), "observation")
+        self.controller = None
+        if self.mode == "flat":
+            builder.ExportInput(st.action_input, "action")
+        else:
+            from hpc_drake.systems import build_compound_controller
+
+            controller = build_compound_controller(
+                self.spec_task.name, primitives=primitives, meta_policy="input",
+                composition=self.composition, deterministic=self.deterministic,
+                policy_period=None)  # our features change only at policy ticks when read
+            self.controller = builder.AddSystem(controller)
+            builder.Connect(features.GetOutputPort("observation"),
+                            controller.GetInputPort("observation"))
+            builder.Connect(controller.GetOutputPort("action"), st.action_input)
+            builder.ExportInput(controller.GetInputPort("weights"), "weights")
+        self.visualizer = None
+        if meshcat is not None:
+            from pydrake.geometry import MeshcatVisualizer
+
+            self.visualizer = MeshcatVisualizer.AddToBuilder(builder, st.workcell.scene_graph, meshcat)
+        self._camera = None
+        if self.render_mode == "rgb_array":
+            from hpc_drake.envs.camera import add_camera
+
+            self._camera = add_camera(builder, st.workcell.scene_graph)
+        self.diagram = builder.Build()
+        self.diagram.set_name(f"{self.spec_task.name}_env")
+        self.station, self.features = st, features
+        self.simulator = Simulator(self.diagram)
+        self.context = self.simulator.get_mutable_context()
+        self._default_context = self.context.Clone()
+        self._plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self._features_context = features.GetMyMutableContextFromRoot(self.context)
+        self._input = self.diagram.GetInputPort("action" if self.mode == "flat" else "weights")
+        self._observation_port = self.diagram.GetOutputPort("observation")
+        self._snapshot_port = features.GetOutputPort("snapshot")
+        self._ik_plant = st.control_plant
+        self._ik_context = st.control_plant.CreateDefaultContext()
+        arm = st.control_plant.GetModelInstanceByName("j2n6s300::arm")
+        self._ik_args = (arm, st.control_plant.GetFrameByName("ee", arm))
+
+    # ---- gymnasium API ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        for _ in range(MAX_RESET_TRIES):
+            start = self.task.sample_start(self.np_random)
+            q, residual = solve_ik(self._ik_plant, self._ik_context, *self._ik_args,
+                                   RigidTransform(RotationMatrix(start.ee_rotation), start.ee_position),
+                                   scene.READY_Q)
+            if residual < IK_TOLERANCE:
+                break
+        else:
+            raise RuntimeError(f"{self.spec_task.name}: no reachable start pose in {MAX_RESET_TRIES} samples")
+        self.context.SetTimeStateAndParametersFrom(self._default_context)
+        self.station.reset(self.context, arm_q=q, finger_angle=start.finger_angle,
+                           box_pose=None if start.box_held else (start.box_position, 0.0),
+                           box_held=start.box_held, destination=start.destination)
+        self.features.set_reach_target(self._features_context, start.reach_target_position,
+                                       start.reach_target_rotation)
+        if self.controller is not None and not self.deterministic:
+            self._seed_controller(int(self.np_random.integers(2**31 - 1)))
+        self.simulator.Initialize()
+        if start.box_held:  # let the grip settle before the episode starts
+            self._input.FixValue(self.context, self._idle_action())
+            self.simulator.AdvanceTo(SETTLE_STEPS_HELD * self.station.policy_period)
+        self._steps = 0
+        snapshot = self._snapshot_port.Eval(self._features_context)
+        self.task.begin(snapshot)
+        return self._observation(), {"is_success": False}
+
+    def step(self, action):
+        action = self._validate_action(action)
+        self._input.FixValue(self.context, action)
+        info = self._controller_info(action) if self.controller is not None else {}
+        self._steps += 1
+        try:
+            self.simulator.AdvanceTo(self.context.get_time() + self.station.policy_period)
+            state = self._plant_context.get_discrete_state_vector().value()
+            if not np.all(np.isfinite(state)):
+                raise RuntimeError("non-finite plant state")
+        except RuntimeError as error:  # a failed simulation ends the episode, never the caller
+            info.update(is_success=False, sim_error=str(error))
+            return np.zeros(self.observation_space.shape), 0.0, False, True, info
+        outcome = self.task.step(self._snapshot_port.Eval(self._features_context))
+        info.update(outcome.info, is_success=outcome.success)
+        truncated = not outcome.terminated and self._steps >= self.max_episode_steps
+        return self._observation(), outcome.reward, outcome.terminated, truncated, info
+
+    def render(self):
+        if self._camera is None:
+            return None
+        image = self._camera.GetOutputPort("color_image").Eval(
+            self._camera.GetMyContextFromRoot(self.context))
+        return np.array(image.data[:, :, :3], copy=True)
+
+    # ---- helpers --------------------------------------------------------------------------------------
+    def _observation(self) -> np.ndarray:
+        return np.array(self._observation_port.Eval(self.context), dtype=np.float64)
+
+    def _idle_action(self) -> np.ndarray:
+        if self.mode == "flat":
+            return np.zeros(self.action_space.shape)
+        return np.ones(self.action_space.shape) / self.action_space.shape[0]
+
+    def _validate_action(self, action) -> np.ndarray:
+        action = np.asarray(action, dtype=float)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"{self.spec_task.name} ({self.mode}): action must have shape "
+                             f"{self.action_space.shape}, got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"{self.spec_task.name} ({self.mode}): action must be finite, got {action}")
+        action = np.clip(action, self.action_space.low, self.action_space.high)
+        if self.mode == "meta" and action.sum() <= 0:
+            raise ValueError(f"{self.spec_task.name} (meta): the weights must not all be zero, got {action}")
+        return action
+
+    def _controller_info(self, weights) -> dict:
+        """What the controller applies in this step: weights, composed Gaussian, child weights."""
+        ctx = self.controller.GetMyContextFromRoot(self.context)
+        info = {"weights": weights / weights.sum()}
+        for i in range(self.controller.num_output_ports()):
+            port = self.controller.get_output_port(i)
+            if port.get_name() in ("action_mean", "action_std") or port.get_name().endswith("_weights"):
+                info[port.get_name()] = np.array(port.Eval(ctx))
+        return info
+
+    def _seed_controller(self, seed: int) -> None:
+        for system in self.controller.GetSystems():
+            if hasattr(system, "set_seed"):
+                system.set_seed(system.GetMyMutableContextFromRoot(self.context), seed)

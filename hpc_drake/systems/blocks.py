@@ -1,0 +1,306 @@
+"""The Drake systems of the hierarchy: latch, siever, primitive, meta-policy, composer, squash.
+
+Timing (why these systems hold almost no state). A compound controller is evaluated once per
+policy step (20 Hz) while the plant (2 ms) and the OSC (500 Hz) pull its `action` output far
+more often. The controller therefore latches its inputs once per policy step
+(PolicyStepLatch: a periodic discrete update, plus an initialization event so the first
+policy step sees the initial observation), and every system downstream is a pure function of
+its inputs whose outputs are Drake-cached with ONLY their input ports as prerequisites (not
+time, not the context's other state). Between two latch updates nothing they depend on
+changes, so every pull is a cache hit and the policies run once per policy step.
+Why not a discrete state in every system: discrete updates that fire at the same instant all
+read the pre-update context, so a chain siever -> primitive -> composer of periodic systems
+would lag one policy step per link (three levels = several steps of delay). One latch at the
+entry has no such lag. Latency: a plant step that starts at the same instant as the latch reads
+the previous action (Drake evaluates all simultaneous discrete updates on the pre-update
+context), so a new action takes effect one plant step (2 ms) after its observation.
+
+ActionSquash's exploration noise is its discrete state, drawn from (seed, policy-step index)
+at the same events as the latch, so a sampled action is sampled once per policy step, is
+reproducible from the seed and does not depend on how often it is pulled.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
+
+from hpc_drake.composition import RULES, compose
+from hpc_drake.tasks.spec import FEATURE_SIZES, feature_slices
+
+POLICY_PERIOD = 0.05  # s, one policy step (20 Hz)
+
+try:
+    import torch
+except ImportError:  # pragma: no cover
+    torch = None
+
+
+def _input_tickets(system: LeafSystem, ports) -> set:
+    return {system.input_port_ticket(p.get_index()) for p in ports}
+
+
+def _declare_cached_vector(system: LeafSystem, description: str, size: int, calc, prerequisites):
+    """A cache entry holding one float vector (several output ports read slices of it)."""
+    return system.DeclareCacheEntry(
+        description,
+        ValueProducer(allocate=Value(np.zeros(size)).Clone, calc=calc),
+        prerequisites,
+    )
+
+
+class PolicyStepLatch(LeafSystem):
+    """Samples its input once per policy step into discrete state (a zero-order hold that also
+    latches at initialization). Input port `<signal>`, output port `latched_<signal>`."""
+
+    def __init__(self, size: int, period: float = POLICY_PERIOD, signal: str = "observation"):
+        super().__init__()
+        if not period > 0:
+            raise ValueError(f"policy period must be > 0 s, got {period!r}")
+        self.period = float(period)
+        self._input = self.DeclareVectorInputPort(signal, size)
+        state = self.DeclareDiscreteState(size)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._latch)
+        self.DeclareInitializationDiscreteUpdateEvent(self._latch)
+        self.DeclareStateOutputPort(f"latched_{signal}", state)
+
+    def _latch(self, context: Context, discrete_state) -> None:
+        discrete_state.set_value(self._input.Eval(context))
+
+    def latch_now(self, context: Context) -> None:
+        """Copy the current input into the state (for use without a Simulator)."""
+        context.SetDiscreteState(self._input.Eval(context))
+
+
+class StateSiever(LeafSystem):
+    """Selects a primitive's features (spec names, its order) out of its parent's observation.
+
+    Input `observation` (features_in, in that order), output `sieved_observation`.
+    """
+
+    def __init__(self, features_in: Sequence[str], features_out: Sequence[str]):
+        super().__init__()
+        slices_in = feature_slices(tuple(features_in))
+        missing = [f for f in features_out if f not in slices_in]
+        if missing:
+            raise ValueError(f"StateSiever: features {missing} are not in the input features {list(features_in)}")
+        for f in features_out:
+            if f not in FEATURE_SIZES:
+                raise ValueError(f"StateSiever: unknown feature {f!r}")
+        self.features_in, self.features_out = tuple(features_in), tuple(features_out)
+        self._index = np.concatenate([np.arange(slices_in[f].start, slices_in[f].stop) for f in features_out])
+        in_dim = sum(FEATURE_SIZES[f] for f in features_in)
+        self._input = self.DeclareVectorInputPort("observation", in_dim)
+        self.DeclareVectorOutputPort(
+            "sieved_observation", len(self._index), self._calc, _input_tickets(self, [self._input])
+        )
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(self._input.Eval(context)[self._index])
+
+
+def _gaussian_callable(policy: Any, obs_dim: int, act_dim: int) -> Callable:
+    """policy -> f(obs: (obs_dim,) numpy) -> (mean, std) numpy, for a torch module giving
+    (mean, log_std) (like GaussianActor) or a numpy callable giving (mean, std)."""
+    if torch is not None and isinstance(policy, torch.nn.Module):
+        _check_module_dims(policy, obs_dim, act_dim, "act_dim")
+        policy.eval()
+
+        def run(obs):
+            with torch.inference_mode():
+                mean, log_std = policy(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))
+            return mean[0].double().numpy(), log_std[0].double().exp().numpy()
+
+        return run
+    if not callable(policy):
+        raise ValueError(f"a primitive policy must be a torch module or a callable, got {type(policy).__name__}")
+    return policy
+
+
+def _check_module_dims(module, obs_dim, out_dim, out_attr) -> None:
+    for attr, expected in (("obs_dim", obs_dim), (out_attr, out_dim)):
+        value = getattr(module, attr, None)
+        if value is not None and value != expected:
+            raise ValueError(f"{type(module).__name__}.{attr} is {value}, expected {expected}")
+
+
+class PrimitiveSystem(LeafSystem):
+    """Runs a primitive policy: input `observation` (obs_dim), outputs `action_mean`,
+    `action_std` (act_dim, pre-tanh) over the primitive's own action dims."""
+
+    def __init__(self, policy: Any, obs_dim: int, act_dim: int, name: str = "primitive"):
+        super().__init__()
+        self.policy, self.obs_dim, self.act_dim = policy, obs_dim, act_dim
+        self._run = _gaussian_callable(policy, obs_dim, act_dim)
+        self._input = self.DeclareVectorInputPort("observation", obs_dim)
+        self._cache = _declare_cached_vector(
+            self, "gaussian", 2 * act_dim, self._calc_gaussian, _input_tickets(self, [self._input])
+        )
+        n, ticket = act_dim, {self._cache.ticket()}
+        self.DeclareVectorOutputPort(
+            "action_mean", n, lambda c, out: out.SetFromVector(self._cache.Eval(c)[:n]), ticket
+        )
+        self.DeclareVectorOutputPort(
+            "action_std", n, lambda c, out: out.SetFromVector(self._cache.Eval(c)[n:]), ticket
+        )
+        self.set_name(name)
+
+    def _calc_gaussian(self, context: Context, value) -> None:
+        mean, std = self._run(self._input.Eval(context))
+        mean, std = np.asarray(mean, dtype=float).reshape(-1), np.asarray(std, dtype=float).reshape(-1)
+        if mean.shape != (self.act_dim,) or std.shape != (self.act_dim,):
+            raise ValueError(
+                f"{self.get_name()}: policy returned mean {mean.shape} and std {std.shape}, expected ({self.act_dim},)"
+            )
+        if not np.isfinite(mean).all():
+            raise ValueError(f"{self.get_name()}: policy returned a NaN or infinite action mean {mean}")
+        if not (np.isfinite(std).all() and (std > 0).all()):
+            raise ValueError(f"{self.get_name()}: policy returned an action std that is not finite and > 0: {std}")
+        value.set_value(np.concatenate([mean, std]))
+
+
+def _weights_callable(policy: Any, obs_dim: int, num: int) -> Callable:
+    if torch is not None and isinstance(policy, torch.nn.Module):
+        _check_module_dims(policy, obs_dim, num, "num_primitives")
+        policy.eval()
+
+        def run(obs):
+            with torch.inference_mode():
+                return policy(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0].double().numpy()
+
+        return run
+    if not callable(policy):
+        raise ValueError(f"a meta-policy must be a torch module or a callable, got {type(policy).__name__}")
+    return policy
+
+
+class MetaPolicySystem(LeafSystem):
+    """Runs a meta-policy: input `observation`, output `weights` (num_primitives, on the simplex:
+    the policy's non-negative output, normalised to sum 1)."""
+
+    def __init__(self, policy: Any, obs_dim: int, num_primitives: int, name: str = "meta_policy"):
+        super().__init__()
+        self.policy, self.obs_dim, self.num_primitives = policy, obs_dim, num_primitives
+        self._run = _weights_callable(policy, obs_dim, num_primitives)
+        self._input = self.DeclareVectorInputPort("observation", obs_dim)
+        self.DeclareVectorOutputPort("weights", num_primitives, self._calc, _input_tickets(self, [self._input]))
+        self.set_name(name)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        w = np.asarray(self._run(self._input.Eval(context)), dtype=float).reshape(-1)
+        if w.shape != (self.num_primitives,):
+            raise ValueError(f"{self.get_name()}: policy returned weights {w.shape}, expected ({self.num_primitives},)")
+        if not (np.isfinite(w).all() and (w >= 0).all() and w.sum() > 0):
+            raise ValueError(f"{self.get_name()}: weights must be finite, >= 0 and not all zero, got {w}")
+        output.SetFromVector(w / w.sum())
+
+
+class GaussianComposer(LeafSystem):
+    """Composes the primitives' Gaussians with hpc_drake.composition.compose (the code training
+    uses). Inputs `<name>_mean`, `<name>_std` per primitive (names from `primitive_names`, else
+    `mean_<i>`, `std_<i>`) and `weights`; outputs `action_mean`, `action_std` (action_dim)."""
+
+    def __init__(self, action_indices: Sequence[Sequence[int]], action_dim: int, rule: str = "hpc",
+                 primitive_names: Sequence[str] | None = None, pad_std: float = 100.0, name: str = "composer"):
+        super().__init__()
+        if rule not in RULES:
+            raise ValueError(f"unknown composition rule {rule!r}; expected one of {RULES}")
+        self.action_indices = tuple(tuple(int(j) for j in ix) for ix in action_indices)
+        self.action_dim, self.rule, self.pad_std = action_dim, rule, pad_std
+        num = len(self.action_indices)
+        # check the structure now, not at the first evaluation
+        compose([np.zeros(len(ix)) for ix in self.action_indices], [np.ones(len(ix)) for ix in self.action_indices],
+                np.ones(num), self.action_indices, action_dim, rule, pad_std)
+        if primitive_names is not None and len(primitive_names) != num:
+            raise ValueError(f"{len(primitive_names)} primitive names for {num} primitives")
+        self._means, self._stds = [], []
+        for i, ix in enumerate(self.action_indices):
+            mean_name, std_name = (
+                (f"{primitive_names[i]}_mean", f"{primitive_names[i]}_std") if primitive_names
+                else (f"mean_{i}", f"std_{i}")
+            )
+            self._means.append(self.DeclareVectorInputPort(mean_name, len(ix)))
+            self._stds.append(self.DeclareVectorInputPort(std_name, len(ix)))
+        self._weights = self.DeclareVectorInputPort("weights", num)
+        self._cache = _declare_cached_vector(
+            self, "composed", 2 * action_dim, self._calc_composed, {self.all_input_ports_ticket()}
+        )
+        n, ticket = action_dim, {self._cache.ticket()}
+        self.DeclareVectorOutputPort(
+            "action_mean", n, lambda c, out: out.SetFromVector(self._cache.Eval(c)[:n]), ticket
+        )
+        self.DeclareVectorOutputPort(
+            "action_std", n, lambda c, out: out.SetFromVector(self._cache.Eval(c)[n:]), ticket
+        )
+        self.set_name(name)
+
+    def _calc_composed(self, context: Context, value) -> None:
+        mean, std = compose(
+            [p.Eval(context) for p in self._means], [p.Eval(context) for p in self._stds],
+            self._weights.Eval(context), self.action_indices, self.action_dim, self.rule, self.pad_std,
+        )
+        value.set_value(np.concatenate([mean, std]))
+
+
+class ActionSquash(LeafSystem):
+    """Composed pre-tanh Gaussian (`action_mean`, `action_std`) -> `action` in [-1, 1]:
+    tanh(mean) if deterministic, else tanh(mean + std * noise) with standard-normal noise drawn
+    from (seed, policy-step index) once per policy step (discrete state, see module doc)."""
+
+    def __init__(self, action_dim: int, deterministic: bool = True, seed: int = 0,
+                 period: float = POLICY_PERIOD, name: str = "action_squash"):
+        super().__init__()
+        self.action_dim, self.deterministic, self.period = action_dim, bool(deterministic), float(period)
+        _check_seed(seed)
+        self._mean = self.DeclareVectorInputPort("action_mean", action_dim)
+        self._std = self.DeclareVectorInputPort("action_std", action_dim)
+        if self.deterministic:
+            self.DeclareVectorOutputPort("action", action_dim, self._calc_mean, _input_tickets(self, [self._mean]))
+        else:
+            if not period > 0:
+                raise ValueError(f"policy period must be > 0 s, got {period!r}")
+            # state = [seed, noise...]: the seed lives in the context so it can be set per episode
+            self._state = self.DeclareDiscreteState(np.concatenate([[seed], _noise(seed, 0, action_dim)]))
+            self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._draw)
+            self.DeclareInitializationDiscreteUpdateEvent(self._draw)
+            self.DeclareVectorOutputPort(
+                "action", action_dim, self._calc_sample,
+                _input_tickets(self, [self._mean, self._std]) | {self.discrete_state_ticket(self._state)},
+            )
+        self.set_name(name)
+
+    def _calc_mean(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(np.tanh(self._mean.Eval(context)))
+
+    def _calc_sample(self, context: Context, output: BasicVector) -> None:
+        noise = context.get_discrete_state(self._state).value()[1:]
+        output.SetFromVector(np.tanh(self._mean.Eval(context) + self._std.Eval(context) * noise))
+
+    def _step_index(self, context: Context) -> int:
+        return int(round(context.get_time() / self.period))
+
+    def _draw(self, context: Context, discrete_state) -> None:
+        seed = int(context.get_discrete_state(self._state).value()[0])
+        discrete_state.set_value(np.concatenate([[seed], _noise(seed, self._step_index(context), self.action_dim)]))
+
+    def set_seed(self, context: Context, seed: int) -> None:
+        """Set the noise seed in this system's context (e.g. per episode); redraws the noise."""
+        if self.deterministic:
+            return
+        _check_seed(seed)
+        context.SetDiscreteState(
+            np.concatenate([[seed], _noise(seed, self._step_index(context), self.action_dim)])
+        )
+
+
+def _check_seed(seed) -> None:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**53:
+        raise ValueError(f"seed must be an integer in [0, 2**53), got {seed!r}")
+
+
+def _noise(seed: int, step: int, size: int) -> np.ndarray:
+    return np.random.default_rng([int(seed), int(step)]).standard_normal(size)

@@ -1,0 +1,289 @@
+"""build_compound_controller: a task's whole policy hierarchy as one (nested) Drake Diagram.
+
+For a compound task T with children c_1..c_P (hpc_drake.tasks.spec):
+
+    observation -> [latch] -> c_i siever -> c_i (PrimitiveSystem, or the child's own nested
+    controller Diagram) -> (mean_i, std_i) -> T composer <- weights (T meta-policy, or the
+    `weights` input port) -> action_mean, action_std -> T action squash -> action
+
+Only the outermost Diagram latches its inputs once per policy step (PolicyStepLatch, see
+blocks.py); nested children are built with policy_period=None and run on the latched signal
+with no extra delay.
+
+Policy sources (`primitives`, `meta_policy`, and the values of a `primitives` dict):
+- None: the shipped checkpoint in training/checkpoints/<task>/ (hpc_drake.checkpoints); a
+  missing one raises CheckpointError naming the path and suggesting primitives="scripted".
+- "scripted": the predefined policies (hpc_drake.systems.scripted). primitives="scripted" with
+  meta_policy=None uses the scripted meta-policy too (a fully scripted controller), at every
+  level.
+- a checkpoint directory (str or os.PathLike), a torch module (GaussianActor / WeightActor) or
+  a callable (obs -> (mean, std), obs -> weights).
+- meta_policy="input": no meta-policy; the Diagram gets an input port `weights` instead.
+- For a compound child, the dict value may also be a nested dict (that child's `primitives`,
+  its meta-policy from the default), a CompoundSpec (primitives, meta_policy, composition),
+  "scripted", None, or a checkpoint dir / module / callable for the child's meta-policy (its
+  primitives then from their shipped checkpoints).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, PassThrough
+
+from hpc_drake.checkpoints import CheckpointError, default_checkpoint_dir, load_policy
+from hpc_drake.composition import RULES
+from hpc_drake.systems.blocks import (
+    POLICY_PERIOD,
+    ActionSquash,
+    GaussianComposer,
+    MetaPolicySystem,
+    PolicyStepLatch,
+    PrimitiveSystem,
+    StateSiever,
+)
+from hpc_drake.systems.scripted import scripted_meta_policy, scripted_primitive
+from hpc_drake.tasks.spec import TaskSpec, action_indices, get_task
+
+try:
+    import torch
+except ImportError:  # pragma: no cover
+    torch = None
+
+
+@dataclass(frozen=True)
+class CompoundSpec:
+    """How to build a compound child: its primitives, its meta-policy and composition rule
+    (None: the parent's rule)."""
+
+    primitives: Any = None
+    meta_policy: Any = None
+    composition: str | None = None
+
+
+def _is_path(source) -> bool:
+    return isinstance(source, (str, os.PathLike)) and source not in ("scripted", "input")
+
+
+def _shipped_dir(task: str, what: str):
+    directory = default_checkpoint_dir(task)
+    if not (directory / "policy.json").is_file():
+        raise CheckpointError(
+            f"no shipped checkpoint for the {what} of {task!r}: {directory / 'policy.json'} does not exist. "
+            f"Train it (hpc-drake train) or pass primitives='scripted' to use the predefined policies."
+        )
+    return directory
+
+
+def _load_primitive(task: str, source):
+    """Level-1 `task`'s policy from a source: None, 'scripted', a dir, a module or a callable."""
+    spec = get_task(task)
+    if source is None:
+        source = _shipped_dir(task, "primitive")
+    if isinstance(source, str) and source == "scripted":
+        return scripted_primitive(task)
+    if _is_path(source):
+        module, _ = load_policy(source, kind="primitive", task=task, feature_names=spec.features,
+                                action_names=spec.action_names)
+        return module
+    if (torch is not None and isinstance(source, torch.nn.Module)) or callable(source):
+        return source
+    raise ValueError(f"primitive source for {task!r} must be None, 'scripted', a checkpoint directory, "
+                     f"a torch module or a callable; got {source!r}")
+
+
+def _load_meta(task: str, source, scripted_default: bool):
+    spec = get_task(task)
+    if source is None:
+        if scripted_default:
+            return scripted_meta_policy(task)
+        source = _shipped_dir(task, "meta-policy")
+    if isinstance(source, str) and source == "scripted":
+        return scripted_meta_policy(task)
+    if _is_path(source):
+        module, _ = load_policy(source, kind="meta_policy", task=task, feature_names=spec.features,
+                                action_names=spec.children)
+        return module
+    if (torch is not None and isinstance(source, torch.nn.Module)) or callable(source):
+        return source
+    raise ValueError(f"meta_policy for {task!r} must be None, 'scripted', 'input', a checkpoint directory, "
+                     f"a torch module or a callable; got {source!r}")
+
+
+def _child_sources(spec: TaskSpec, primitives) -> dict[str, Any]:
+    """child name -> its source; 'scripted' / None apply to every child."""
+    if primitives is None or (isinstance(primitives, str) and primitives == "scripted"):
+        return {child: primitives for child in spec.children}
+    if isinstance(primitives, dict):
+        unknown = set(primitives) - set(spec.children)
+        if unknown:
+            raise ValueError(f"primitives for {spec.name!r} name unknown children {sorted(unknown)}; "
+                             f"its children are {list(spec.children)}")
+        return {child: primitives.get(child) for child in spec.children}
+    raise ValueError(f"primitives for {spec.name!r} must be None, 'scripted' or a dict child -> source, "
+                     f"got {primitives!r}")
+
+
+def _compound_child_spec(source, composition: str) -> CompoundSpec:
+    if isinstance(source, CompoundSpec):
+        return CompoundSpec(source.primitives, source.meta_policy, source.composition or composition)
+    if source is None or (isinstance(source, str) and source == "scripted"):
+        return CompoundSpec(source, None, composition)
+    if isinstance(source, dict):
+        return CompoundSpec(source, None, composition)
+    return CompoundSpec(None, source, composition)  # a meta-policy source for the child
+
+
+def build_compound_controller(task: str, primitives=None, meta_policy=None, composition: str = "hpc",
+                              deterministic: bool = True, *, policy_period: float | None = POLICY_PERIOD,
+                              seed: int = 0, name: str | None = None) -> Diagram:
+    """The controller Diagram of `task` (see the module doc for the sources).
+
+    Input ports: `observation` (the task's features, spec order) and, with
+    meta_policy="input", `weights`. Output ports: `action` (tanh-squashed, in [-1, 1]),
+    `action_mean`, `action_std` (the composed pre-tanh Gaussian), `weights` (normalised, over
+    the task's children) and, for each compound child c, `<c>_weights` (and deeper levels'
+    `<c>_<grandchild>_weights`). policy_period: the policy step (s) at which the inputs are
+    latched; None latches nothing (the inputs must then change only once per policy step).
+    deterministic=False samples the composed Gaussian once per policy step, seeded by `seed`.
+    A level-1 task gives its one primitive (weights = [1]).
+    """
+    spec = get_task(task)
+    if composition not in RULES:
+        raise ValueError(f"unknown composition rule {composition!r}; expected one of {RULES}")
+    if policy_period is not None and not policy_period > 0:
+        raise ValueError(f"policy_period must be > 0 s or None, got {policy_period!r}")
+    builder = DiagramBuilder()
+    wiring = _Wiring(builder)
+    obs_port, weights_port = _observation_entry(builder, spec, policy_period, meta_policy == "input")
+    if spec.is_compound:
+        mean, std, weights, child_weights = _add_compound(wiring, spec, obs_port, weights_port, primitives,
+                                                          meta_policy, composition)
+    else:
+        if meta_policy is not None:
+            raise ValueError(f"{task!r} is a level-1 skill: it has no meta-policy (got meta_policy={meta_policy!r})")
+        source = primitives.get(task) if isinstance(primitives, dict) else primitives
+        mean, std, weights, child_weights = _add_level_one(wiring, spec, obs_port, source)
+    squash = builder.AddNamedSystem(
+        f"{task}_action_squash",
+        ActionSquash(spec.action_dim, deterministic, seed, policy_period or POLICY_PERIOD),
+    )
+    builder.Connect(mean, squash.GetInputPort("action_mean"))
+    builder.Connect(std, squash.GetInputPort("action_std"))
+    builder.ExportOutput(squash.GetOutputPort("action"), "action")
+    builder.ExportOutput(mean, "action_mean")
+    builder.ExportOutput(std, "action_std")
+    builder.ExportOutput(weights, "weights")
+    for port_name, port in child_weights.items():
+        builder.ExportOutput(port, port_name)
+    diagram = builder.Build()
+    diagram.set_name(name or f"{task}_controller")
+    return diagram
+
+
+def _observation_entry(builder, spec, policy_period, weights_input):
+    """-> (observation source, weights source or None) for the inner systems: the latches'
+    output ports, or without a latch the names of the diagram inputs (exported on first use).
+    """
+    if policy_period is None:
+        return ("observation", "weights" if weights_input else None)
+    latch = builder.AddNamedSystem(f"{spec.name}_observation_latch",
+                                   PolicyStepLatch(spec.observation_dim, policy_period, "observation"))
+    builder.ExportInput(latch.GetInputPort("observation"), "observation")
+    weights = None
+    if weights_input:
+        w_latch = builder.AddNamedSystem(f"{spec.name}_weights_latch",
+                                         PolicyStepLatch(len(spec.children), policy_period, "weights"))
+        builder.ExportInput(w_latch.GetInputPort("weights"), "weights")
+        weights = w_latch.GetOutputPort("latched_weights")
+    return latch.GetOutputPort("latched_observation"), weights
+
+
+class _Wiring:
+    """A DiagramBuilder plus the names of the diagram inputs exported so far, so that one
+    exported input (e.g. an unlatched `observation`) can fan out to several systems."""
+
+    def __init__(self, builder: DiagramBuilder):
+        self.builder, self.exported = builder, set()
+
+    def connect(self, source, destination) -> None:
+        """Connect an output port, or the named diagram input, to `destination`."""
+        if not isinstance(source, str):
+            self.builder.Connect(source, destination)
+        elif source in self.exported:
+            self.builder.ConnectInput(source, destination)
+        else:
+            self.builder.ExportInput(destination, source)
+            self.exported.add(source)
+
+
+def _add_level_one(wiring, spec, obs_port, source):
+    builder = wiring.builder
+    policy = _load_primitive(spec.name, source)
+    primitive = builder.AddSystem(PrimitiveSystem(policy, spec.observation_dim, spec.action_dim,
+                                                  f"{spec.name}_primitive"))
+    wiring.connect(obs_port, primitive.GetInputPort("observation"))
+    one = builder.AddNamedSystem(f"{spec.name}_weights", ConstantVectorSource(np.ones(1)))
+    return (primitive.GetOutputPort("action_mean"), primitive.GetOutputPort("action_std"),
+            one.get_output_port(), {})
+
+
+def _add_compound(wiring, spec, obs_port, weights_port, primitives, meta_policy, composition):
+    builder = wiring.builder
+    sources = _child_sources(spec, primitives)
+    scripted = isinstance(primitives, str) and primitives == "scripted"
+    # resolve everything before adding systems, so a missing checkpoint fails fast
+    meta = None if meta_policy == "input" else _load_meta(spec.name, meta_policy, scripted)
+    children = {}
+    for child in spec.children:
+        child_spec = get_task(child)
+        if child_spec.is_compound:
+            cs = _compound_child_spec(sources[child], composition)
+            children[child] = build_compound_controller(
+                child, cs.primitives, cs.meta_policy, cs.composition, True, policy_period=None,
+                name=f"{child}_controller")
+        else:
+            children[child] = PrimitiveSystem(_load_primitive(child, sources[child]), child_spec.observation_dim,
+                                              child_spec.action_dim, f"{child}_primitive")
+    composer = builder.AddSystem(GaussianComposer(
+        [action_indices(child, spec.name) for child in spec.children], spec.action_dim, composition,
+        primitive_names=spec.children, name=f"{spec.name}_composer"))
+    child_weights = {}
+    for child in spec.children:
+        siever = builder.AddNamedSystem(f"{child}_siever", StateSiever(spec.features, get_task(child).features))
+        wiring.connect(obs_port, siever.GetInputPort("observation"))
+        system = builder.AddSystem(children[child])
+        builder.Connect(siever.GetOutputPort("sieved_observation"), system.GetInputPort("observation"))
+        builder.Connect(system.GetOutputPort("action_mean"), composer.GetInputPort(f"{child}_mean"))
+        builder.Connect(system.GetOutputPort("action_std"), composer.GetInputPort(f"{child}_std"))
+        if get_task(child).is_compound:
+            for i in range(system.num_output_ports()):
+                port = system.get_output_port(i)
+                if port.get_name() == "weights":
+                    child_weights[f"{child}_weights"] = port
+                elif port.get_name().endswith("_weights"):
+                    child_weights[f"{child}_{port.get_name()}"] = port
+    if meta is None:  # meta_policy == "input"
+        wiring.connect(weights_port, composer.GetInputPort("weights"))
+        weights_out = _weights_passthrough(wiring, spec, weights_port)
+    else:
+        meta_system = builder.AddSystem(MetaPolicySystem(meta, spec.observation_dim, len(spec.children),
+                                                         f"{spec.name}_meta_policy"))
+        wiring.connect(obs_port, meta_system.GetInputPort("observation"))
+        builder.Connect(meta_system.GetOutputPort("weights"), composer.GetInputPort("weights"))
+        weights_out = meta_system.GetOutputPort("weights")
+    return composer.GetOutputPort("action_mean"), composer.GetOutputPort("action_std"), weights_out, child_weights
+
+
+def _weights_passthrough(wiring, spec, weights_port):
+    """The `weights` output when the weights come in from outside."""
+    if not isinstance(weights_port, str):
+        return weights_port  # the latch's output
+    passthrough = wiring.builder.AddNamedSystem(f"{spec.name}_weights_input", PassThrough(len(spec.children)))
+    wiring.connect("weights", passthrough.get_input_port())
+    return passthrough.get_output_port()

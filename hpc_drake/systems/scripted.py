@@ -1,0 +1,311 @@
+"""Scripted (predefined) Gaussian primitives and meta-policies.
+
+Each primitive is a callable `obs -> (mean, std)` over its own task's features (spec order,
+hpc_drake.tasks.spec) giving the PRE-tanh Gaussian of its action, with a fixed std: usable
+anywhere a trained primitive is (PrimitiveSystem, compose, the envs). Each meta-policy is a
+callable `obs -> weights` (on the simplex) over its task's features. All are stateless
+functions of the observation and accept a single observation (n,) or a batch (..., n).
+
+Action semantics (notes/CONTEXT.md): the action a = tanh(mean) moves the end-effector (EE)
+target by a[0:3] / 25 m and rotates it by the world-frame rotation vector a[3:6] / 5 rad;
+a[6] / 10 is added to the finger angle command (positive closes). For small values tanh(x) ~ x,
+so a pre-tanh mean of 25 * k * error moves a fraction k of the position error per policy step;
+large errors saturate at 4 cm (0.2 rad) per step.
+
+The geometric constants below depend on the robot workcell (EE frame, hand, table, box) and
+are meant to be tuned there; every class takes them as constructor arguments too.
+EE frame convention: its z axis points out of the hand toward the fingertips (a tool frame
+that points down at the table in the ready pose).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hpc_drake.tasks.spec import get_task
+
+# --- shared -------------------------------------------------------------------------------
+SCRIPTED_STD = 0.3  # pre-tanh std of every scripted primitive's Gaussian (all dims)
+POSITION_GAIN = 25.0 * 0.5  # pre-tanh action per metre of error: half the error per step
+ORIENTATION_GAIN = 5.0 * 0.5  # pre-tanh action per radian of error: half the error per step
+TOOL_AXIS_DOWN = np.array([0.0, 0.0, -1.0])  # target direction of the EE z axis (world)
+TOUCH_THRESHOLD = 0.5  # touch feature above this = the hand touches the object
+GRIPPER_ACTION = 2.0  # pre-tanh gripper magnitude: tanh(2) = 0.96 -> ~0.1 rad per step
+
+# --- grasping -------------------------------------------------------------------------------
+GRASP_OFFSET = 0.0  # m, object centre = EE point + GRASP_OFFSET * EE z axis when grasped
+APPROACH_HEIGHT = 0.10  # m, hover height of the EE above the grasp point before descending
+DESCEND_XY_TOLERANCE = 0.02  # m, descend only when the EE is this close above the grasp point
+GRASP_TOLERANCE = 0.015  # m, close the fingers when the EE is this close to the grasp point
+FINGER_CLOSED_ANGLE = 0.9  # rad, finger angle at or above which the hand counts as closed
+LIFT_ACTION = 0.5  # pre-tanh dz while lifting: tanh(0.5) / 25 = 1.8 cm per step
+
+# --- releasing ----------------------------------------------------------------------------
+RELEASE_TOLERANCE = 0.02  # m, open when the object is this close to the destination
+RETREAT_ACTION = 0.3  # pre-tanh dz once the object is let go (move the hand away, up)
+
+# --- meta-policies ------------------------------------------------------------------------
+PICK_SWITCH_DISTANCE = 0.15  # m, EE-to-grasp-point distance below which grasping takes over
+# (the picking task's reaching target is a pre-grasp pose about 0.12 m from the object)
+PLACE_SWITCH_XY = 0.05  # m, object-to-destination xy distance below which releasing takes over
+BLEND_WIDTH = 0.01  # m, width of the logistic blend between two level-1 primitives
+OBJECT_REST_Z = 0.03  # m, height of the object's centre resting on the table (world z)
+LIFTED_CLEARANCE = 0.05  # m, object this far above its rest height (and held) = lifted
+
+
+# --- rotation helpers (batched over leading dims) ------------------------------------------
+def rotation_from_6d(six: np.ndarray) -> np.ndarray:
+    """(..., 6) = [R[:, 0], R[:, 1]] -> (..., 3, 3) rotation matrix (Gram-Schmidt)."""
+    c0, c1 = six[..., 0:3], six[..., 3:6]
+    r0 = c0 / np.linalg.norm(c0, axis=-1, keepdims=True)
+    c1 = c1 - np.sum(r0 * c1, axis=-1, keepdims=True) * r0
+    r1 = c1 / np.linalg.norm(c1, axis=-1, keepdims=True)
+    return np.stack([r0, r1, np.cross(r0, r1)], axis=-1)
+
+
+def rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation -> (..., 3) rotation vector (axis * angle, angle in [0, pi])."""
+    # Via the quaternion (Shepperd's method: divide by the largest of 4 candidates).
+    m = rotation
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    candidates = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], axis=-1)
+    choice = np.argmax(candidates, axis=-1)
+    q = np.empty(m.shape[:-2] + (4,))  # (w, x, y, z)
+    s = np.sqrt(np.maximum(1.0 + 2.0 * np.take_along_axis(candidates, choice[..., None], -1)[..., 0] - trace, 1e-12))
+    qw = [s / 2, (m[..., 2, 1] - m[..., 1, 2]) / (2 * s), (m[..., 0, 2] - m[..., 2, 0]) / (2 * s),
+          (m[..., 1, 0] - m[..., 0, 1]) / (2 * s)]
+    qx = [(m[..., 2, 1] - m[..., 1, 2]) / (2 * s), s / 2, (m[..., 0, 1] + m[..., 1, 0]) / (2 * s),
+          (m[..., 0, 2] + m[..., 2, 0]) / (2 * s)]
+    qy = [(m[..., 0, 2] - m[..., 2, 0]) / (2 * s), (m[..., 0, 1] + m[..., 1, 0]) / (2 * s), s / 2,
+          (m[..., 1, 2] + m[..., 2, 1]) / (2 * s)]
+    qz = [(m[..., 1, 0] - m[..., 0, 1]) / (2 * s), (m[..., 0, 2] + m[..., 2, 0]) / (2 * s),
+          (m[..., 1, 2] + m[..., 2, 1]) / (2 * s), s / 2]
+    for k, rows in enumerate((qw, qx, qy, qz)):
+        q[..., k] = np.choose(choice, rows)
+    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)  # w >= 0: angle in [0, pi]
+    vec = q[..., 1:]
+    sin_half = np.linalg.norm(vec, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(sin_half, q[..., :1])
+    # angle / sin(angle/2) -> 2 as the angle -> 0
+    scale = np.where(sin_half > 1e-12, angle / np.maximum(sin_half, 1e-12), 2.0)
+    return vec * scale
+
+
+def orientation_error(current_6d: np.ndarray, target_6d: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector of R_target R_current^T (rotates current onto target)."""
+    r_cur, r_tgt = rotation_from_6d(current_6d), rotation_from_6d(target_6d)
+    return rotation_vector(r_tgt @ np.swapaxes(r_cur, -1, -2))
+
+
+def tool_axis_error(current_6d: np.ndarray, target_axis: np.ndarray = TOOL_AXIS_DOWN) -> np.ndarray:
+    """World-frame rotation vector of the smallest rotation taking the EE z axis to target_axis.
+
+    The yaw about the tool axis is left free (the observation holds no object orientation).
+    """
+    z = rotation_from_6d(current_6d)[..., :, 2]
+    target = np.broadcast_to(target_axis, z.shape)
+    axis = np.cross(z, target)
+    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    cos = np.sum(z * target, axis=-1, keepdims=True)
+    angle = np.arctan2(sin, cos)
+    # antiparallel (sin ~ 0, cos < 0): any axis perpendicular to z; take the EE x axis
+    fallback = rotation_from_6d(current_6d)[..., :, 0]
+    unit = np.where(sin > 1e-9, axis / np.maximum(sin, 1e-9), fallback)
+    return unit * angle
+
+
+def _split(obs: np.ndarray, task: str) -> dict[str, np.ndarray]:
+    spec = get_task(task)
+    obs = np.asarray(obs, dtype=float)
+    if obs.shape[-1:] != (spec.observation_dim,):
+        raise ValueError(f"{task}: observation has shape {obs.shape}, expected (..., {spec.observation_dim})")
+    return {name: obs[..., sl] for name, sl in spec.feature_slices.items()}
+
+
+def _logistic(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))  # overflow-free sigmoid
+
+
+class _ScriptedPrimitive:
+    """Base: `task`, `obs_dim`, `act_dim` and a fixed std, like a trained primitive."""
+
+    task: str
+
+    def __init__(self, std: float = SCRIPTED_STD):
+        if not std > 0:
+            raise ValueError(f"std must be > 0, got {std!r}")
+        spec = get_task(self.task)
+        self.obs_dim, self.act_dim, self.std = spec.observation_dim, spec.action_dim, float(std)
+
+    def _gaussian(self, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return mean, np.full_like(mean, self.std)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(std={self.std})"
+
+
+class ScriptedReaching(_ScriptedPrimitive):
+    """Proportional in pose space toward (p_r, q_r): a 6-D pose increment."""
+
+    task = "reaching"
+
+    def __init__(self, std=SCRIPTED_STD, position_gain=POSITION_GAIN, orientation_gain=ORIENTATION_GAIN):
+        super().__init__(std)
+        self.position_gain, self.orientation_gain = position_gain, orientation_gain
+
+    def __call__(self, obs):
+        f = _split(obs, self.task)
+        dp = f["reach_target_position"] - f["ee_position"]
+        dr = orientation_error(f["ee_orientation"], f["reach_target_orientation"])
+        return self._gaussian(np.concatenate([self.position_gain * dp, self.orientation_gain * dr], -1))
+
+
+class ScriptedGrasping(_ScriptedPrimitive):
+    """Approach above the object, descend, close around it, lift once closed and touching."""
+
+    task = "grasping"
+
+    def __init__(self, std=SCRIPTED_STD, position_gain=POSITION_GAIN, orientation_gain=ORIENTATION_GAIN,
+                 grasp_offset=GRASP_OFFSET, approach_height=APPROACH_HEIGHT,
+                 descend_xy_tolerance=DESCEND_XY_TOLERANCE, grasp_tolerance=GRASP_TOLERANCE,
+                 finger_closed_angle=FINGER_CLOSED_ANGLE, lift_action=LIFT_ACTION,
+                 gripper_action=GRIPPER_ACTION):
+        super().__init__(std)
+        self.position_gain, self.orientation_gain = position_gain, orientation_gain
+        self.grasp_offset, self.approach_height = grasp_offset, approach_height
+        self.descend_xy_tolerance, self.grasp_tolerance = descend_xy_tolerance, grasp_tolerance
+        self.finger_closed_angle, self.lift_action = finger_closed_angle, lift_action
+        self.gripper_action = gripper_action
+
+    def grasp_point(self, object_position):
+        """Where the EE point goes to grasp: offset from the object centre along -tool axis."""
+        return object_position - self.grasp_offset * TOOL_AXIS_DOWN
+
+    def phase(self, obs) -> np.ndarray:
+        """0 approach (above), 1 descend, 2 close, 3 lift -- per observation."""
+        f = _split(obs, self.task)
+        err = self.grasp_point(f["object_position"]) - f["ee_position"]
+        xy = np.linalg.norm(err[..., :2], axis=-1)
+        dist = np.linalg.norm(err, axis=-1)
+        touching = f["touch"][..., 0] > TOUCH_THRESHOLD
+        closed = f["finger_angle"][..., 0] >= self.finger_closed_angle
+        close = (dist < self.grasp_tolerance) | (touching & (xy < self.descend_xy_tolerance))
+        return np.select(
+            [closed & touching, close, xy < self.descend_xy_tolerance], [3, 2, 1], default=0
+        )
+
+    def __call__(self, obs):
+        f = _split(obs, self.task)
+        phase = self.phase(obs)[..., None]
+        grasp = self.grasp_point(f["object_position"])
+        above = grasp - self.approach_height * TOOL_AXIS_DOWN
+        target = np.where(phase == 0, above, grasp)
+        move = self.position_gain * (target - f["ee_position"])
+        lift = np.broadcast_to(np.array([0.0, 0.0, self.lift_action]), move.shape)
+        move = np.where(phase == 3, lift, move)
+        turn = self.orientation_gain * tool_axis_error(f["ee_orientation"])
+        gripper = np.where(phase >= 2, self.gripper_action, -self.gripper_action)
+        return self._gaussian(np.concatenate([move, turn, gripper], -1))
+
+
+class ScriptedReleasing(_ScriptedPrimitive):
+    """Carry the object to the destination (its error drives the EE), open when there."""
+
+    task = "releasing"
+
+    def __init__(self, std=SCRIPTED_STD, position_gain=POSITION_GAIN, orientation_gain=ORIENTATION_GAIN,
+                 release_tolerance=RELEASE_TOLERANCE, retreat_action=RETREAT_ACTION,
+                 gripper_action=GRIPPER_ACTION):
+        super().__init__(std)
+        self.position_gain, self.orientation_gain = position_gain, orientation_gain
+        self.release_tolerance, self.retreat_action = release_tolerance, retreat_action
+        self.gripper_action = gripper_action
+
+    def __call__(self, obs):
+        f = _split(obs, self.task)
+        err = f["destination"] - f["object_position"]
+        arrived = np.linalg.norm(err, axis=-1, keepdims=True) < self.release_tolerance
+        let_go = f["touch"] <= TOUCH_THRESHOLD  # nothing in the hand: open and move away
+        retreat = np.broadcast_to(np.array([0.0, 0.0, self.retreat_action]), err.shape)
+        move = np.where(let_go, retreat, self.position_gain * err)
+        turn = self.orientation_gain * tool_axis_error(f["ee_orientation"])
+        gripper = np.where(arrived | let_go, -self.gripper_action, self.gripper_action)
+        return self._gaussian(np.concatenate([move, turn, gripper], -1))
+
+
+# --- meta-policies ---------------------------------------------------------------------------
+@dataclass
+class ScriptedPickingMeta:
+    """Picking's weights over (reaching, grasping): reaching far from the object, grasping near."""
+
+    switch_distance: float = PICK_SWITCH_DISTANCE
+    blend_width: float = BLEND_WIDTH
+    grasp_offset: float = GRASP_OFFSET
+    task: str = "picking"
+
+    def __call__(self, obs):
+        f = _split(obs, self.task)
+        grasp = f["object_position"] - self.grasp_offset * TOOL_AXIS_DOWN
+        dist = np.linalg.norm(grasp - f["ee_position"], axis=-1, keepdims=True)
+        w_grasp = _logistic((self.switch_distance - dist) / self.blend_width)
+        return np.concatenate([1.0 - w_grasp, w_grasp], -1)
+
+
+@dataclass
+class ScriptedPlacingMeta:
+    """Placing's weights over (reaching, releasing): reaching until the object is above the
+    destination (xy), then releasing."""
+
+    switch_xy: float = PLACE_SWITCH_XY
+    blend_width: float = BLEND_WIDTH
+    task: str = "placing"
+
+    def __call__(self, obs):
+        f = _split(obs, self.task)
+        xy = np.linalg.norm(f["destination"][..., :2] - f["object_position"][..., :2], axis=-1, keepdims=True)
+        w_release = _logistic((self.switch_xy - xy) / self.blend_width)
+        return np.concatenate([1.0 - w_release, w_release], -1)
+
+
+@dataclass
+class ScriptedPickAndPlaceMeta:
+    """Level 3's weights over (picking, placing): picking until the object is lifted (held and
+    LIFTED_CLEARANCE above its rest height) or already near the destination, then placing."""
+
+    object_rest_z: float = OBJECT_REST_Z
+    lifted_clearance: float = LIFTED_CLEARANCE
+    finger_closed_angle: float = FINGER_CLOSED_ANGLE
+    switch_xy: float = PLACE_SWITCH_XY
+    task: str = "pick_and_place"
+
+    def __call__(self, obs):
+        f = _split(obs, self.task)
+        held = (f["touch"] > TOUCH_THRESHOLD) & (f["finger_angle"] >= self.finger_closed_angle)
+        lifted = held & (f["object_position"][..., 2:3] > self.object_rest_z + self.lifted_clearance)
+        xy = np.linalg.norm(f["destination"][..., :2] - f["object_position"][..., :2], axis=-1, keepdims=True)
+        placing = (lifted | (xy < self.switch_xy)).astype(float)
+        return np.concatenate([1.0 - placing, placing], -1)
+
+
+SCRIPTED_PRIMITIVES = {"reaching": ScriptedReaching, "grasping": ScriptedGrasping, "releasing": ScriptedReleasing}
+SCRIPTED_META_POLICIES = {
+    "picking": ScriptedPickingMeta,
+    "placing": ScriptedPlacingMeta,
+    "pick_and_place": ScriptedPickAndPlaceMeta,
+}
+
+
+def scripted_primitive(task: str) -> _ScriptedPrimitive:
+    """A fresh scripted primitive for the level-1 `task`."""
+    if task not in SCRIPTED_PRIMITIVES:
+        raise ValueError(f"no scripted primitive for {task!r}; have {list(SCRIPTED_PRIMITIVES)}")
+    return SCRIPTED_PRIMITIVES[task]()
+
+
+def scripted_meta_policy(task: str):
+    """A fresh scripted meta-policy for the compound `task`."""
+    if task not in SCRIPTED_META_POLICIES:
+        raise ValueError(f"no scripted meta-policy for {task!r}; have {list(SCRIPTED_META_POLICIES)}")
+    return SCRIPTED_META_POLICIES[task]()

@@ -1,0 +1,135 @@
+"""What every task shares: how an episode starts, the per-step outcome, common geometry."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hpc_drake.robot import scene
+from hpc_drake.robot.grasp import GRASP_POINT_IN_EE
+from hpc_drake.tasks.features import Snapshot
+from hpc_drake.tasks.spec import TaskSpec
+
+# The end effector pointing down at the table: ee z = -world z, ee x = world x.
+R_DOWN = np.diag([1.0, -1.0, -1.0])
+LIFTED_CLEARANCE = 0.03  # m above its resting height: the box counts as lifted
+
+
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """The angle (rad) of the rotation between two rotation matrices."""
+    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def random_rotation_near(R: np.ndarray, max_angle: float, rng: np.random.Generator) -> np.ndarray:
+    """R tilted by a uniformly random axis and an angle uniform in [0, max_angle]."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    angle = rng.uniform(0.0, max_angle)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    tilt = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+    return tilt @ R
+
+
+def sample_in_ball(center, radius_low: float, radius_high: float, rng, z_min: float) -> np.ndarray:
+    """A point at a distance in [radius_low, radius_high] of `center`, above z_min (rejection)."""
+    center = np.asarray(center, dtype=float)
+    for _ in range(1000):
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        point = center + direction * rng.uniform(radius_low, radius_high)
+        if point[2] >= z_min:
+            return point
+    raise RuntimeError("sample_in_ball: no point above z_min; the ranges are inconsistent")
+
+
+def grasp_ee_position(object_position, ee_rotation=R_DOWN) -> np.ndarray:
+    """Where the ee origin must be for the box at `object_position` to sit in the grasp."""
+    return np.asarray(object_position) - ee_rotation @ GRASP_POINT_IN_EE
+
+
+def is_lifted(object_position) -> bool:
+    """The box is clearly off the table (used by the reach-target rules)."""
+    return bool(object_position[2] > scene.BOX_REST_Z + LIFTED_CLEARANCE)
+
+
+def sample_box_xy(rng: np.random.Generator) -> np.ndarray:
+    return rng.uniform(scene.BOX_SPAWN_LOW, scene.BOX_SPAWN_HIGH)
+
+
+def sample_destination(rng: np.random.Generator) -> np.ndarray:
+    center = np.asarray(scene.DESTINATION_CENTER)
+    half = np.asarray(scene.DESTINATION_HALF_RANGE)
+    return center + rng.uniform(-half, half)
+
+
+@dataclass
+class EpisodeStart:
+    """How the world starts. The env turns it into plant state (IK for `ee_pose`)."""
+
+    ee_position: np.ndarray  # the arm is placed by IK so the ee frame is here ...
+    ee_rotation: np.ndarray  # ... with this orientation
+    box_position: np.ndarray  # box centre (ignored when box_held)
+    destination: np.ndarray
+    box_held: bool = False  # place the box in the closed hand instead
+    finger_angle: float = 0.0
+    reach_target_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    reach_target_rotation: np.ndarray = field(default_factory=lambda: R_DOWN.copy())
+
+
+@dataclass
+class StepOutcome:
+    reward: float
+    terminated: bool
+    success: bool
+    info: dict = field(default_factory=dict)
+
+
+class Task:
+    """A task: its spec, time limit, reset distribution, reach-target rule, reward and success.
+
+    A task instance is stateful over one episode (start values, whether the box was lifted);
+    `begin` is called with the first snapshot of every episode.
+    """
+
+    spec: TaskSpec
+    max_steps: int
+    #: success bonus minus a per-step cost, as the authors: +200 - 0.1 * steps taken
+    success_bonus: float = 200.0
+    step_cost: float = 0.1
+    failure_penalty: float = -20.0
+
+    def __init__(self, reward_shaping: bool = False):
+        self.reward_shaping = reward_shaping
+        self.steps = 0
+        self.start: Snapshot | None = None
+
+    # --- reset ---------------------------------------------------------------------------
+    def sample_start(self, rng: np.random.Generator) -> EpisodeStart:
+        raise NotImplementedError
+
+    def begin(self, snapshot: Snapshot) -> None:
+        self.steps = 0
+        self.start = snapshot
+
+    # --- the reaching target the task shows its primitives (rule-based in compounds) ------
+    def reach_target(self, object_position, destination, fixed_position, fixed_rotation):
+        """(p_r, R_r) shown as reach_target_* features; a pure function of the world, so the
+        Drake feature system and the env compute it the same way. Reaching: the sampled target."""
+        return fixed_position, fixed_rotation
+
+    # --- one step -----------------------------------------------------------------------------
+    def step(self, snapshot: Snapshot) -> StepOutcome:
+        self.steps += 1
+        return self.evaluate(snapshot)
+
+    def evaluate(self, snapshot: Snapshot) -> StepOutcome:
+        raise NotImplementedError
+
+    def success_reward(self) -> float:
+        return self.success_bonus - self.step_cost * self.steps
+
+    # --- shared checks ----------------------------------------------------------------------
+    def lift_height(self, snapshot: Snapshot) -> float:
+        return float(snapshot.object_position[2] - self.start.object_position[2])

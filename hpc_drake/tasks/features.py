@@ -1,0 +1,61 @@
+"""Appendix B features: one snapshot of the world -> a task's observation vector.
+
+The same function builds the observation for the Drake feature system (which the compound
+controllers read) and for the Gymnasium env, so the policy and the env never disagree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hpc_drake.tasks.spec import FEATURE_SIZES, TaskSpec
+
+
+def rotation_to_6d(rotation: np.ndarray) -> np.ndarray:
+    """The first two columns of a rotation matrix, column after column (6 numbers)."""
+    rotation = np.asarray(rotation, dtype=float)
+    return np.concatenate([rotation[:, 0], rotation[:, 1]])
+
+
+def rotation_from_6d(six: np.ndarray) -> np.ndarray:
+    """Gram-Schmidt back to a rotation matrix (the inverse of rotation_to_6d)."""
+    six = np.asarray(six, dtype=float)
+    x = six[:3] / np.linalg.norm(six[:3])
+    y = six[3:] - x * np.dot(x, six[3:])
+    y /= np.linalg.norm(y)
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
+@dataclass
+class Snapshot:
+    """What the tasks need to know of the world at one instant (world frame, SI units)."""
+
+    touch: bool
+    ee_position: np.ndarray
+    ee_rotation: np.ndarray
+    finger_angle: float
+    object_position: np.ndarray
+    object_velocity: np.ndarray
+    destination: np.ndarray
+    reach_target_position: np.ndarray
+    reach_target_rotation: np.ndarray
+
+    def feature(self, name: str) -> np.ndarray:
+        if name == "touch":
+            return np.array([1.0 if self.touch else 0.0])
+        if name == "finger_angle":
+            return np.array([self.finger_angle])
+        if name == "ee_orientation":
+            return rotation_to_6d(self.ee_rotation)
+        if name == "reach_target_orientation":
+            return rotation_to_6d(self.reach_target_rotation)
+        if name in ("ee_position", "object_position", "destination", "reach_target_position"):
+            return np.asarray(getattr(self, name), dtype=float)
+        raise ValueError(f"unknown feature {name!r}; known: {sorted(FEATURE_SIZES)}")
+
+
+def observation(spec: TaskSpec, snapshot: Snapshot) -> np.ndarray:
+    """The task's observation: its features in Appendix B order, concatenated."""
+    return np.concatenate([snapshot.feature(name) for name in spec.features])

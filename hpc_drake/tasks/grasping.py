@@ -1,0 +1,72 @@
+"""Grasping (level 1): grasp the box and lift it; the ee starts within 0.15 m of the grasp."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hpc_drake.robot import scene
+from hpc_drake.tasks.base import (R_DOWN, EpisodeStart, StepOutcome, Task, grasp_ee_position,
+                                  random_rotation_near, sample_box_xy, sample_destination,
+                                  sample_in_ball)
+from hpc_drake.tasks.spec import get_task
+
+MAX_STEPS = 100
+# Start: the ee origin at a distance in [START_RADIUS_LOW, START_RADIUS_HIGH] from the pose
+# that grasps the box, never lower than the grasp, tilted up to MAX_TILT from pointing down.
+START_RADIUS_LOW, START_RADIUS_HIGH = 0.03, 0.15
+MAX_TILT = 0.3  # rad
+SUCCESS_LIFT = 0.07  # m: the box lifted this far above its start while touched
+DROP_LIFT = 0.02  # m: once lifted this far, losing it (untouched, back down) is a drop
+LEAVE_DISTANCE = 0.20  # m: the ee farther than this from the grasp pose ends the episode
+# Dense terms (the authors': distance, orientation, finger contact, 100 x height gain)
+DIST_SCALE, ORIENT_WEIGHT, TOUCH_WEIGHT, LIFT_WEIGHT = 10.0, 0.5, 0.5, 100.0
+
+
+def grasp_distance(snap) -> float:
+    """Distance of the ee origin from where it must be to hold the box (pointing down)."""
+    return float(np.linalg.norm(snap.ee_position - grasp_ee_position(snap.object_position)))
+
+
+def tilt_from_down(ee_rotation) -> float:
+    """Angle between the ee approach axis (z) and straight down; yaw is free."""
+    return float(np.arccos(np.clip(-ee_rotation[2, 2], -1.0, 1.0)))
+
+
+class GraspingTask(Task):
+    spec = get_task("grasping")
+    max_steps = MAX_STEPS
+    start_radius = (START_RADIUS_LOW, START_RADIUS_HIGH)
+    start_tilt = MAX_TILT
+    dense_scale = 1.0  # picking uses the same terms at a smaller scale
+    leave_distance = LEAVE_DISTANCE
+
+    def sample_start(self, rng):
+        box = np.array([*sample_box_xy(rng), scene.BOX_REST_Z])
+        grasp = grasp_ee_position(box)
+        ee = sample_in_ball(grasp, *self.start_radius, rng, z_min=grasp[2])
+        return EpisodeStart(ee_position=ee,
+                            ee_rotation=random_rotation_near(R_DOWN, self.start_tilt, rng),
+                            box_position=box, destination=sample_destination(rng))
+
+    def begin(self, snapshot):
+        super().begin(snapshot)
+        self.max_lift = 0.0
+        self.start_distance = grasp_distance(snapshot)
+
+    def evaluate(self, snap):
+        lift = self.lift_height(snap)
+        self.max_lift = max(self.max_lift, lift)
+        distance = grasp_distance(snap)
+        info = {"lift": lift, "grasp_distance": distance}
+        if lift >= SUCCESS_LIFT and snap.touch:
+            return StepOutcome(self.success_reward(), True, True, info)
+        dropped = self.max_lift >= DROP_LIFT and lift < DROP_LIFT / 2 and not snap.touch
+        left = distance > max(self.leave_distance, self.start_distance + self.leave_distance)
+        if dropped or left:
+            info["failure"] = "drop" if dropped else "left the object"
+            return StepOutcome(self.failure_penalty, True, False, info)
+        reward = (np.exp(-DIST_SCALE * distance)
+                  + ORIENT_WEIGHT * np.exp(-2.0 * tilt_from_down(snap.ee_rotation))
+                  + TOUCH_WEIGHT * float(snap.touch)
+                  + LIFT_WEIGHT * float(np.clip(lift, 0.0, SUCCESS_LIFT)))
+        return StepOutcome(float(self.dense_scale * reward), False, False, info)

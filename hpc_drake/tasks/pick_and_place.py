@@ -1,0 +1,58 @@
+"""Pick-and-place (level 3, picking + placing): sparse, +20 on the pick, +180 on the place.
+
+The reaching target follows the stage: the pre-grasp pose until the box is lifted, then the
+placing pose above the destination.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hpc_drake.robot import scene
+from hpc_drake.tasks import grasping
+from hpc_drake.tasks.base import (R_DOWN, EpisodeStart, StepOutcome, Task, is_lifted,
+                                  random_rotation_near, sample_box_xy, sample_destination)
+from hpc_drake.tasks.picking import pregrasp_target
+from hpc_drake.tasks.placing import place_target
+from hpc_drake.tasks.releasing import misplaced, placed
+from hpc_drake.tasks.spec import get_task
+
+MAX_STEPS = 400
+START_POSITION_NOISE = 0.05  # m around the ready ee position
+MAX_TILT = 0.2  # rad
+PICK_REWARD, PLACE_REWARD = 20.0, 180.0
+
+
+class PickAndPlaceTask(Task):
+    spec = get_task("pick_and_place")
+    max_steps = MAX_STEPS
+    success_bonus = PLACE_REWARD
+
+    def sample_start(self, rng):
+        ee = np.asarray(scene.READY_EE_POSITION) + rng.uniform(-1, 1, 3) * START_POSITION_NOISE
+        return EpisodeStart(ee_position=ee, ee_rotation=random_rotation_near(R_DOWN, MAX_TILT, rng),
+                            box_position=np.array([*sample_box_xy(rng), scene.BOX_REST_Z]),
+                            destination=sample_destination(rng))
+
+    def reach_target(self, object_position, destination, fixed_position, fixed_rotation):
+        if is_lifted(object_position):
+            return place_target(destination)
+        return pregrasp_target(object_position)
+
+    def begin(self, snapshot):
+        super().begin(snapshot)
+        self.picked = False
+
+    def evaluate(self, snap):
+        lift = self.lift_height(snap)
+        info = {"picked": self.picked, "lift": lift}
+        reward = 0.0
+        if not self.picked and lift >= grasping.SUCCESS_LIFT and snap.touch:
+            self.picked = info["picked"] = True
+            reward = PICK_REWARD
+        if self.picked and placed(snap):
+            return StepOutcome(reward + self.success_reward(), True, True, info)
+        if self.picked and misplaced(snap):
+            info["failure"] = "drop"
+            return StepOutcome(reward + self.failure_penalty, True, False, info)
+        return StepOutcome(reward, False, False, info)
