@@ -18,11 +18,15 @@ SUBCOMMANDS = {
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hpc-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # Only the chosen subcommand's module is imported (each pulls in Drake or torch).
+    chosen = next((a for a in argv if a in SUBCOMMANDS), None)
     modules = {}
     for name, (module_name, help_text) in SUBCOMMANDS.items():
-        module = importlib.import_module(module_name)
-        modules[name] = module
-        module.add_arguments(sub.add_parser(name, help=help_text))
+        sub_parser = sub.add_parser(name, help=help_text)
+        if name == chosen:
+            modules[name] = importlib.import_module(module_name)
+            modules[name].add_arguments(sub_parser)
     args = parser.parse_args(argv)
     return modules[args.command].run(args) or 0
 

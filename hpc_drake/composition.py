@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 from typing import Any, Sequence
 
 import numpy as np
@@ -85,6 +86,12 @@ def _structure(action_indices: tuple[tuple[int, ...], ...], action_dim: int):
 
 
 @functools.lru_cache(maxsize=256)
+def _covers_everything(action_indices: tuple[tuple[int, ...], ...], action_dim: int) -> bool:
+    """True when every primitive covers every dim: then W_j = 1 for every dim and rule."""
+    return all(len(ix) == action_dim for ix in action_indices)
+
+
+@functools.lru_cache(maxsize=256)
 def _torch_structure(key, action_dim, dtype, device):
     owner, scatter, coverage, _ = _structure(key, action_dim)
     return (
@@ -95,11 +102,19 @@ def _torch_structure(key, action_dim, dtype, device):
 
 
 def _normalise_indices(action_indices) -> tuple[tuple[int, ...], ...]:
-    """A hashable key for the structure cache (np.int64 hashes and compares like int)."""
+    """A hashable key (tuples of Python ints) for the structure cache."""
     try:
-        return tuple(map(tuple, action_indices))
+        key = tuple(map(tuple, action_indices))
     except TypeError:
         raise ValueError("action_indices must be a sequence of sequences of integers") from None
+    # the cache compares keys with ==, where 5.0 == 5: let only real integers through
+    if not all(type(j) is int for ix in key for j in ix):
+        for i, ix in enumerate(key):
+            for j in ix:
+                if isinstance(j, bool) or not isinstance(j, (int, np.integer)):
+                    raise ValueError(f"action_indices[{i}] holds {j!r}, not an integer index")
+        key = tuple(tuple(int(j) for j in ix) for ix in key)
+    return key
 
 
 def compose(
@@ -129,7 +144,7 @@ def compose(
         raise ValueError(
             f"{len(action_indices)} primitives in action_indices but {len(means)} means and {len(stds)} stds"
         )
-    if rule == "mcp" and not (isinstance(pad_std, (int, float)) and math.isfinite(pad_std) and pad_std > 0):
+    if rule == "mcp" and not (isinstance(pad_std, numbers.Real) and math.isfinite(pad_std) and pad_std > 0):
         raise ValueError(f"pad_std must be a positive finite number, got {pad_std!r}")
     use_torch = any(_is_torch(x) for x in (*means, *stds, weights))
     if use_torch:
@@ -225,16 +240,21 @@ def _compose_torch(means, stds, weights, key, action_dim, sizes, rule, pad_std):
     )
     w = weights / weight_sums
     if rule == "binary":
-        w = torch.zeros_like(w).scatter_(-1, w.argmax(-1, keepdim=True), 1.0)
+        # one-hot; `0 * w` keeps the weights in the graph so their gradient is 0, not None
+        w = torch.zeros_like(w).scatter_(-1, w.argmax(-1, keepdim=True), 1.0) + 0.0 * w
     precision = w.index_select(-1, owner) / (s * s)
     numer, denom = (precision * mu) @ scatter, precision @ scatter
+    if _covers_everything(key, action_dim):  # W_j = 1 and no padding: the fast path, any rule
+        return numer / denom, denom.rsqrt()
     if rule == "mcp":
         denom = denom + (w @ (1.0 - coverage)) / (pad_std * pad_std)
         return numer / denom, denom.rsqrt()
+    covered_weight = w @ coverage
+    if rule == "hpc" and stats[4] > 0:  # every weight > 0, so every W_j > 0
+        return covered_weight * numer / denom, (covered_weight / denom).sqrt()
     # W_j = 0 (no weight on any primitive covering j): denom = numer = W_j = 0 there; adding 1
     # to the denominator gives mean 0, and adding 1 to the variance gives std 1 (module doc).
     # `empty` is a constant, so gradients stay finite.
     empty = (denom <= 0).to(dtype)
     safe = denom + empty
-    covered_weight = w @ coverage
     return covered_weight * numer / safe, (covered_weight / safe + empty).sqrt()

@@ -10,8 +10,13 @@ At each policy tick (every `policy_period`, 20 Hz):
   p_target = p_current + a[0:3] / 25                      (m)
   R_target = exp([a[3:6] / 5]x) R_current                 (rotation vector in world, rad)
   finger_end = clip(finger_end + a[6] / 10, finger_range)   (7-D only; 6-D keeps the gripper)
-The finger command then moves from its previous end value to finger_end in `gripper_substeps`
-equal steps over the policy period (it reaches finger_end one sub-step before the next tick).
+The finger command then moves linearly from its previous end value to finger_end over the
+policy period, in `gripper_substeps` equal steps (default 25: every 2 ms plant step), reaching
+it at the next tick.
+
+Built as a small Diagram so that only one Python call happens per policy tick:
+  latch (ActionLatch, Python, 20 Hz): target pose + finger ramp rate (end - previous end) / T
+  ramp  (DiscreteTimeIntegrator, C++): gripper_command += rate * T / gripper_substeps
 Both outputs are state outputs: reading them costs no Python call.
 """
 
@@ -20,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import DiscreteTimeIntegrator
 
 from hpc_drake.control.osc import POSE_SIZE, rotation_to_quat, validate_pose
 from hpc_drake.robot import scene
@@ -62,12 +68,53 @@ def validate_action(action, size: int) -> np.ndarray:
     return np.clip(action, -1.0, 1.0)
 
 
-class ActionToTarget(LeafSystem):
-    """Latches the OSC target and ramps the finger command; see the module docstring."""
+class ActionLatch(LeafSystem):
+    """The Python half of ActionToTarget: latches the target and the finger ramp rate."""
+
+    def __init__(self, action_size: int, policy_period: float, finger_range, initial_finger: float):
+        super().__init__()
+        self.action_size = action_size
+        self.policy_period = policy_period
+        self._range = finger_range
+        self._action_port = self.DeclareVectorInputPort("action", action_size)
+        self._pose_port = self.DeclareVectorInputPort("ee_pose", POSE_SIZE)
+        self._target = self.DeclareDiscreteState(np.array([0, 0, 0, 1.0, 0, 0, 0]))
+        self._finger_end = self.DeclareDiscreteState([initial_finger])
+        self._rate = self.DeclareDiscreteState([0.0])
+        self.DeclareStateOutputPort("ee_target_pose", self._target)
+        self.DeclareStateOutputPort("gripper_rate", self._rate)
+        self.DeclarePeriodicDiscreteUpdateEvent(policy_period, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+
+    def _initialize(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._target).SetFromVector(self._pose_port.Eval(context))
+        discrete_state.get_mutable_vector(self._rate).SetFromVector([0.0])
+
+    def _update(self, context, discrete_state):
+        action = validate_action(self._action_port.Eval(context), self.action_size)
+        discrete_state.get_mutable_vector(self._target).SetFromVector(
+            apply_action(self._pose_port.Eval(context), action))
+        if self.action_size == 7:
+            end = context.get_discrete_state(self._finger_end).GetAtIndex(0)
+            new_end = float(np.clip(end + GRIPPER_SCALE * action[6], *self._range))
+            discrete_state.get_mutable_vector(self._finger_end).SetFromVector([new_end])
+            # The ramp integrates this rate over the next T, from `end` (where it is now) to
+            # new_end: simultaneous discrete updates all read the pre-tick state, so the ramp's
+            # update at this tick still uses the previous rate and finishes the previous ramp.
+            discrete_state.get_mutable_vector(self._rate).SetFromVector(
+                [(new_end - end) / self.policy_period])
+
+    def reset(self, context, pose: np.ndarray, finger: float) -> None:
+        context.SetDiscreteState(self._target, pose)
+        context.SetDiscreteState(self._finger_end, [finger])
+        context.SetDiscreteState(self._rate, [0.0])
+
+
+class ActionToTarget(Diagram):
+    """Policy action -> ee target pose and ramped gripper command; see the module docstring."""
 
     def __init__(self, action_size: int = 7, policy_period: float = POLICY_PERIOD,
-                 gripper_substeps: int = 5, finger_range=scene.FINGER_RANGE,
-                 initial_finger: float = scene.READY_FINGER_ANGLE):
+                 gripper_substeps: int = 25, finger_range=scene.FINGER_RANGE):
         super().__init__()
         if action_size not in (6, 7):
             raise ValueError(f"action_size must be 6 (pose only) or 7 (pose + gripper), got {action_size}")
@@ -77,53 +124,29 @@ class ActionToTarget(LeafSystem):
             raise ValueError(f"gripper_substeps must be >= 1, got {gripper_substeps}")
         self.action_size = action_size
         self.policy_period = policy_period
-        self._n = int(gripper_substeps)
         self._range = (float(finger_range[0]), float(finger_range[1]))
-        self._initial_finger = float(np.clip(initial_finger, *self._range))
-
-        self._action_port = self.DeclareVectorInputPort("action", action_size)
-        self._pose_port = self.DeclareVectorInputPort("ee_pose", POSE_SIZE)
-        identity = np.array([0, 0, 0, 1.0, 0, 0, 0])
-        self._target = self.DeclareDiscreteState(identity)
-        self._gripper = self.DeclareDiscreteState([self._initial_finger])
-        # [finger_start, finger_end, sub-step counter]
-        self._ramp = self.DeclareDiscreteState([self._initial_finger, self._initial_finger, 0.0])
-        self.DeclareStateOutputPort("ee_target_pose", self._target)
-        self.DeclareStateOutputPort("gripper_command", self._gripper)
-        self.DeclarePeriodicDiscreteUpdateEvent(policy_period / self._n, 0.0, self._update)
-        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        initial = 0.0  # the ramp integrator starts at 0 (open) in a fresh context; see reset()
+        builder = DiagramBuilder()
+        self._latch = builder.AddSystem(ActionLatch(action_size, policy_period, self._range, initial))
+        self._latch.set_name("action_latch")
+        self._ramp = builder.AddSystem(DiscreteTimeIntegrator(1, policy_period / int(gripper_substeps)))
+        self._ramp.set_name("gripper_ramp")
+        builder.Connect(self._latch.GetOutputPort("gripper_rate"), self._ramp.get_input_port())
+        builder.ExportInput(self._latch.GetInputPort("action"), "action")
+        builder.ExportInput(self._latch.GetInputPort("ee_pose"), "ee_pose")
+        builder.ExportOutput(self._latch.GetOutputPort("ee_target_pose"), "ee_target_pose")
+        builder.ExportOutput(self._ramp.get_output_port(), "gripper_command")
+        builder.BuildInto(self)
 
     def get_action_input_port(self):
-        return self._action_port
-
-    def _initialize(self, context, discrete_state):
-        # target = current pose; gripper keeps its (default or reset) command; counter 0
-        pose = self._pose_port.Eval(context)
-        discrete_state.get_mutable_vector(self._target).SetFromVector(pose)
-        g = context.get_discrete_state(self._gripper).GetAtIndex(0)
-        discrete_state.get_mutable_vector(self._ramp).SetFromVector([g, g, 0.0])
-
-    def _update(self, context, discrete_state):
-        start, end, count = context.get_discrete_state(self._ramp).CopyToVector()
-        k = int(round(count)) % self._n
-        if k == 0:  # a policy tick: latch the new target from the action and current pose
-            action = validate_action(self._action_port.Eval(context), self.action_size)
-            discrete_state.get_mutable_vector(self._target).SetFromVector(
-                apply_action(self._pose_port.Eval(context), action))
-            start = end
-            if self.action_size == 7:
-                end = float(np.clip(end + GRIPPER_SCALE * action[6], *self._range))
-        command = start + (end - start) * (k + 1) / self._n
-        discrete_state.get_mutable_vector(self._gripper).SetFromVector([command])
-        discrete_state.get_mutable_vector(self._ramp).SetFromVector([start, end, (k + 1) % self._n])
+        return self.GetInputPort("action")
 
     def reset(self, context, ee_pose, finger_command: float) -> None:
-        """Set this system's state in its `context`: target = ee_pose (7,) and finger command.
+        """In this system's `context`: target = ee_pose (7,), finger command (and ramp end) = given.
 
-        The next periodic update is treated as a policy tick (counter 0).
+        The ramp rate is zeroed; the next policy tick latches a new action.
         """
         pose = validate_pose(ee_pose, "ee_pose")
         g = float(np.clip(finger_command, *self._range))
-        context.SetDiscreteState(self._target, pose)
-        context.SetDiscreteState(self._gripper, [g])
-        context.SetDiscreteState(self._ramp, [g, g, 0.0])
+        self._latch.reset(self.GetMutableSubsystemContext(self._latch, context), pose, g)
+        self._ramp.set_integral_value(self.GetMutableSubsystemContext(self._ramp, context), [g])

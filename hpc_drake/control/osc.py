@@ -17,6 +17,7 @@ effort limits. The controller owns a context of its own plant (the arm + hand al
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,19 @@ from pydrake.systems.framework import LeafSystem
 from hpc_drake.robot.model import ARM_INSTANCE, EE_FRAME
 
 POSE_SIZE = 7  # xyz + quaternion wxyz
+
+# numpy's LAPACK gufuncs without np.linalg's Python wrappers: inside a simulation the plant
+# evicts the CPU caches between controller ticks and the wrappers then cost ~40 us a call.
+try:
+    from numpy.linalg import _umath_linalg as _lapack
+
+    def _solve(a, b):
+        return _lapack.solve1(a, b, signature="dd->d")
+
+    def _det(a):
+        return _lapack.det(a, signature="d->d")
+except (ImportError, AttributeError):  # a numpy without them: the public (slower) API
+    _solve, _det = np.linalg.solve, np.linalg.det
 
 
 @dataclass(frozen=True)
@@ -78,7 +92,7 @@ class OperationalSpaceController(LeafSystem):
 
     def __init__(self, plant, period: float = 0.004, gains: OscGains = OscGains(),
                  arm_instance_name: str = ARM_INSTANCE, ee_frame_name: str = EE_FRAME,
-                 singular_det: float = 1e-3, pinv_rcond: float = 5e-3):
+                 singular_det: float = 300.0, pinv_rcond: float = 5e-3):
         super().__init__()
         if not period > 0:
             raise ValueError(f"controller period must be > 0, got {period}")
@@ -106,6 +120,10 @@ class OperationalSpaceController(LeafSystem):
         self._sat = np.array([gains.vmax_linear * gains.kv / gains.kp,
                               gains.vmax_angular * gains.kv / gains.ko])
         self._eye = np.eye(6)
+        self._zero3 = np.zeros(3)
+        self._rows = np.array([3, 4, 5, 0, 1, 2])  # Drake's [angular; linear] -> [linear; angular]
+        self._blocks = (slice(0, 3), slice(3, 6))
+        self.last_singular = False
 
         self._state_port = self.DeclareVectorInputPort("robot_state", 12)
         self._target_port = self.DeclareVectorInputPort("ee_target_pose", POSE_SIZE)
@@ -117,15 +135,21 @@ class OperationalSpaceController(LeafSystem):
     # ---- the law ---------------------------------------------------------------------------
     def compute_torques(self, robot_state: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Joint torques (6,) for arm state [q, v] (12,) and target pose (7,)."""
-        target = validate_pose(target)
+        target = np.asarray(target, dtype=float)
+        if not np.isfinite(target).all():  # cheap check first; full message from validate_pose
+            validate_pose(target)
+        quat_t = target[3:]
+        n_t = math.sqrt(quat_t @ quat_t)
+        if n_t < 1e-9:
+            validate_pose(target)
         q, v = robot_state[:6], robot_state[6:]
         plant, ctx = self._plant, self._context
         plant.SetPositions(ctx, self._arm, q)
         vs = self._vs
         M = plant.CalcMassMatrix(ctx)[vs, vs]
-        Jw = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._ee, np.zeros(3),
-                                               self._world, self._world)[:, vs]
-        J = np.vstack([Jw[3:], Jw[:3]])  # rows [linear; angular] as abr orders them
+        J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._ee, self._zero3,
+                                              self._world, self._world)[self._rows, vs]
+        # (rows reordered to [linear; angular] as abr orders them)
         tau_g = plant.CalcGravityGeneralizedForces(ctx)[vs]
         X = self._ee.CalcPoseInWorld(ctx)
 
@@ -133,25 +157,39 @@ class OperationalSpaceController(LeafSystem):
         e = np.empty(6)
         e[:3] = X.translation() - target[:3]
         quat = X.rotation().ToQuaternion()
-        q_err = quat_multiply(target[3:], np.array([quat.w(), -quat.x(), -quat.y(), -quat.z()]))
-        e[3:] = -q_err[1:] * (1.0 if q_err[0] >= 0 else -1.0)
-        for k, block in enumerate((slice(0, 3), slice(3, 6))):  # velocity limiting
-            n = np.linalg.norm(e[block])
+        # q_err = q_target * conj(q): its vector part, sign-fixed to the short way round
+        tw, tx, ty, tz = quat_t / n_t
+        w, x, y, z = quat.w(), -quat.x(), -quat.y(), -quat.z()
+        ew = tw * w - tx * x - ty * y - tz * z
+        sign = 1.0 if ew < 0 else -1.0
+        e[3] = sign * (tw * x + tx * w + ty * z - tz * y)
+        e[4] = sign * (tw * y - tx * z + ty * w + tz * x)
+        e[5] = sign * (tw * z + tx * y - ty * x + tz * w)
+        for k, block in enumerate(self._blocks):  # velocity limiting
+            eb = e[block]
+            n = math.sqrt(eb @ eb)
             if n > self._sat[k]:
-                e[block] *= self._sat[k] / n
-
-        Minv_JT = np.linalg.solve(M, J.T)
-        Mx_inv = J @ Minv_JT
-        if abs(np.linalg.det(Mx_inv)) > self._singular_det:
-            Mx = np.linalg.inv(Mx_inv)
-        else:  # near a singularity: damp the ill-conditioned directions out
-            Mx = np.linalg.pinv(Mx_inv, rcond=self._pinv_rcond)
+                e[block] = eb * (self._sat[k] / n)
         u_task = self._gains_vec * e + self.gains.kv * (J @ v)
-        u = -J.T @ (Mx @ u_task) - tau_g
-        # null-space damping: (I - J^T Jbar^T)(-kv M v), Jbar = M^-1 J^T Mx
-        Jbar = Minv_JT @ Mx
-        u += (self._eye - J.T @ Jbar.T) @ (-self.gains.kv * (M @ v))
-        return np.clip(u, -self._tau_max, self._tau_max)
+
+        # abr's near-singular test on det(J M^-1 J^T) = det(J)^2 / det(M)
+        det_J = _det(J)
+        self.last_singular = not det_J * det_J / _det(M) > self._singular_det
+        if not self.last_singular:
+            # J square and invertible: -J^T Mx u_task = -M J^-1 u_task exactly, and the
+            # null-space filter (I - J^T Jbar^T) is exactly zero: one 6x6 solve.
+            u = -M @ _solve(J, u_task) - tau_g
+        else:  # near a singularity: abr's full law with the pseudo-inverse
+            Minv_JT = np.linalg.solve(M, J.T)
+            # damped inverse (rather than abr's pinv, which drops the weak directions and
+            # left the arm stuck at the elbow/wrist singularities in the random-target test)
+            Mx_inv = J @ Minv_JT
+            Mx = np.linalg.inv(Mx_inv + self._pinv_rcond * np.trace(Mx_inv) / 6 * self._eye)
+            u = -J.T @ (Mx @ u_task) - tau_g
+            Jbar = Minv_JT @ Mx
+            u += (self._eye - J.T @ Jbar.T) @ (-self.gains.kv * (M @ v))
+        np.clip(u, -self._tau_max, self._tau_max, out=u)
+        return u
 
     def _update(self, context, discrete_state):
         state = self._state_port.Eval(context)

@@ -28,7 +28,10 @@ from hpc_drake.robot import scene
 from hpc_drake.robot.model import make_control_plant
 from hpc_drake.robot.workcell import DEFAULT_TIME_STEP, Workcell, make_workcell
 
-DEFAULT_CONTROLLER_PERIOD = 0.004  # s (250 Hz); see benchmarks/sim_speed.py and the README
+# OSC at 100 Hz (every 2nd plant step): step responses are the same as at 125-500 Hz to
+# ~0.1 mm and ~0.1 deg, and each Python OSC tick costs ~100-150 us inside a simulation (cold
+# CPU caches: ~50 us when warm), so the rate is what sets the station's cost.
+DEFAULT_CONTROLLER_PERIOD = 0.01  # s
 
 
 @dataclass
@@ -88,11 +91,13 @@ class Station:
 
 def add_station(builder: DiagramBuilder, time_step: float = DEFAULT_TIME_STEP,
                 controller_period: float = DEFAULT_CONTROLLER_PERIOD, action_size: int = 7,
-                policy_period: float = POLICY_PERIOD, gripper_substeps: int = 5,
+                policy_period: float = POLICY_PERIOD, gripper_substeps: int | None = None,
                 gains: OscGains = OscGains(), contact_approximation: str = "lagged") -> Station:
     """Add the workcell and its controllers to `builder`; returns handles (see module doc)."""
     if controller_period < time_step - 1e-12:
         raise ValueError(f"controller_period ({controller_period}) must be >= the plant time_step ({time_step})")
+    if gripper_substeps is None:  # ramp once per plant step: no extra simulator stops
+        gripper_substeps = max(1, int(round(policy_period / time_step)))
     wc = make_workcell(builder, time_step=time_step, contact_approximation=contact_approximation)
     control_plant = make_control_plant()
 

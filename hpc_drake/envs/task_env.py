@@ -54,7 +54,8 @@ class HpcTaskEnv(gym.Env):
 
         self._build(primitives, time_step, controller_period, meshcat)
         obs_dim = self.spec_task.observation_dim
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float64)
+        low, high = self.spec_task.observation_bounds()
+        self.observation_space = gym.spaces.Box(np.array(low), np.array(high), (obs_dim,), np.float64)
         if mode == "flat":
             self.action_space = gym.spaces.Box(-1.0, 1.0, (self.spec_task.action_dim,), np.float32)
         else:
@@ -118,9 +119,9 @@ class HpcTaskEnv(gym.Env):
         super().reset(seed=seed)
         for _ in range(MAX_RESET_TRIES):
             start = self.task.sample_start(self.np_random)
-            q, residual = solve_ik(self._ik_plant, self._ik_context, *self._ik_args,
-                                   RigidTransform(RotationMatrix(start.ee_rotation), start.ee_position),
-                                   scene.READY_Q)
+            q, residual = self._ik(start.ee_position, start.ee_rotation)
+            if residual < IK_TOLERANCE and self.task.samples_reach_target:
+                residual = self._ik(start.reach_target_position, start.reach_target_rotation)[1]
             if residual < IK_TOLERANCE:
                 break
         else:
@@ -168,6 +169,11 @@ class HpcTaskEnv(gym.Env):
         return np.array(image.data[:, :, :3], copy=True)
 
     # ---- helpers --------------------------------------------------------------------------------------
+    def _ik(self, position, rotation):
+        """(arm q, residual) putting the ee at the pose, from the ready pose's branch."""
+        return solve_ik(self._ik_plant, self._ik_context, *self._ik_args,
+                        RigidTransform(RotationMatrix(rotation), position), scene.READY_Q)
+
     def _observation(self) -> np.ndarray:
         return np.array(self._observation_port.Eval(self.context), dtype=np.float64)
 

@@ -146,7 +146,7 @@ class SAC:
     # -- learning ----------------------------------------------------------------------
     @property
     def alpha(self) -> float:
-        return float(self.log_alpha.exp())
+        return float(self.log_alpha.detach().exp())
 
     def update(self, batch: dict) -> dict[str, float]:
         """One gradient step on critics, actor and temperature, then the target update."""
@@ -198,7 +198,8 @@ class SAC:
 
     # -- checkpoints -------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {
+        """A deep copy (optimizer state dicts alias their live tensors otherwise)."""
+        return copy.deepcopy({
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "critic_target": self.critic_target.state_dict(),
@@ -207,7 +208,7 @@ class SAC:
             "critic_opt": self.critic_opt.state_dict(),
             "alpha_opt": self.alpha_opt.state_dict(),
             "updates": self.updates,
-        }
+        })
 
     def load_state_dict(self, state: dict) -> None:
         self.actor.load_state_dict(state["actor"])

@@ -39,7 +39,10 @@ from hpc_drake.robot.model import (
     add_jaco2,
 )
 
-DEFAULT_TIME_STEP = 0.002  # s; see README/benchmarks: SAP holds the grasp at 2 ms
+# 5 ms (10 plant steps per 50 ms policy step): SAP holds the box at rest and in the grasp as
+# at 2-2.5 ms and tracking is the same, at less than half the cost (benchmarks/sim_speed.py:
+# plant alone ~1.1 ms vs ~2.0 ms (2.5 ms step) and ~2.5 ms (2 ms step) per 50 ms simulated).
+DEFAULT_TIME_STEP = 0.005  # s
 CONTACT_APPROXIMATIONS = {
     "lagged": DiscreteContactApproximation.kLagged,
     "sap": DiscreteContactApproximation.kSap,
@@ -134,7 +137,7 @@ class Workcell:
         else:
             R = RotationMatrix(np.asarray(rotation, float))
         self.plant.SetFreeBodyPose(context, self.box_body, RigidTransform(R, p))
-        self.plant.SetFreeBodySpatialVelocity(self.box_body, _zero_velocity(), context)
+        self.plant.SetFreeBodySpatialVelocity(context, self.box_body, _zero_velocity())
 
     def set_box_on_table(self, context, xy, yaw: float = 0.0) -> None:
         self.set_box_pose(context, [xy[0], xy[1], scene.BOX_REST_Z], yaw)
@@ -144,7 +147,7 @@ class Workcell:
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise ValueError(f"destination must be 3 finite numbers, got {position!r}")
         self.plant.SetFreeBodyPose(context, self.destination_body, RigidTransform(p))
-        self.plant.SetFreeBodySpatialVelocity(self.destination_body, _zero_velocity(), context)
+        self.plant.SetFreeBodySpatialVelocity(context, self.destination_body, _zero_velocity())
 
     def set_box_held(self, context) -> float:
         """Put the box between the fingers of the hand as posed in `context`, fingers closed on it.
@@ -157,7 +160,8 @@ class Workcell:
         X_WE = self.ee_frame.CalcPoseInWorld(context)
         X_WB = X_WE @ RigidTransform(GRASP_POINT_IN_EE)
         self.set_box_pose(context, X_WB.translation(), X_WB.rotation())
-        self.set_finger_angles(context, FINGER_CONTACT_ANGLE)
+        # a hair past first contact, so the contact exists (and `touch` is true) from the start
+        self.set_finger_angles(context, FINGER_CONTACT_ANGLE + 0.005)
         return HOLD_FINGER_COMMAND
 
 

@@ -12,8 +12,9 @@ from hpc_drake.systems.blocks import (  # noqa: F401
     PolicyStepLatch,
     PrimitiveSystem,
     StateSiever,
+    latch_inputs,
 )
-from hpc_drake.systems.compound import CompoundSpec, build_compound_controller  # noqa: F401
+from hpc_drake.systems.compound import CompoundSpec, build_compound_controller, controller_diagrams  # noqa: F401
 from hpc_drake.systems.scripted import (  # noqa: F401
     ScriptedGrasping,
     ScriptedPickAndPlaceMeta,
@@ -27,7 +28,7 @@ from hpc_drake.systems.scripted import (  # noqa: F401
 
 __all__ = [
     "POLICY_PERIOD", "ActionSquash", "GaussianComposer", "MetaPolicySystem", "PolicyStepLatch",
-    "PrimitiveSystem", "StateSiever", "CompoundSpec", "build_compound_controller",
+    "PrimitiveSystem", "StateSiever", "latch_inputs", "CompoundSpec", "build_compound_controller", "controller_diagrams",
     "ScriptedReaching", "ScriptedGrasping", "ScriptedReleasing", "ScriptedPickingMeta",
     "ScriptedPlacingMeta", "ScriptedPickAndPlaceMeta", "scripted_primitive", "scripted_meta_policy",
 ]

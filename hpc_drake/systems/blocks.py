@@ -27,7 +27,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from pydrake.common.value import Value
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, ValueProducer
 
 from hpc_drake.composition import RULES, compose
 from hpc_drake.tasks.spec import FEATURE_SIZES, feature_slices
@@ -55,25 +55,52 @@ def _declare_cached_vector(system: LeafSystem, description: str, size: int, calc
 
 class PolicyStepLatch(LeafSystem):
     """Samples its input once per policy step into discrete state (a zero-order hold that also
-    latches at initialization). Input port `<signal>`, output port `latched_<signal>`."""
+    latches at initialization, when the input has a value). Input port `<signal>`, output port
+    `latched_<signal>`; before the first sample it holds `default` (zeros if None)."""
 
-    def __init__(self, size: int, period: float = POLICY_PERIOD, signal: str = "observation"):
+    def __init__(self, size: int, period: float = POLICY_PERIOD, signal: str = "observation", default=None):
         super().__init__()
         if not period > 0:
             raise ValueError(f"policy period must be > 0 s, got {period!r}")
         self.period = float(period)
+        default = np.zeros(size) if default is None else np.asarray(default, dtype=float)
+        if default.shape != (size,):
+            raise ValueError(f"default {signal} has shape {default.shape}, expected ({size},)")
         self._input = self.DeclareVectorInputPort(signal, size)
-        state = self.DeclareDiscreteState(size)
+        state = self.DeclareDiscreteState(default)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._latch)
-        self.DeclareInitializationDiscreteUpdateEvent(self._latch)
+        self.DeclareInitializationDiscreteUpdateEvent(self._latch_if_given)
         self.DeclareStateOutputPort(f"latched_{signal}", state)
 
     def _latch(self, context: Context, discrete_state) -> None:
         discrete_state.set_value(self._input.Eval(context))
 
+    def _latch_if_given(self, context: Context, discrete_state) -> EventStatus:
+        # e.g. DrakeGymEnv initialises before it first fixes its action (our `weights`) port
+        if not self._input.HasValue(context):
+            return EventStatus.DidNothing()
+        self._latch(context, discrete_state)
+        return EventStatus.Succeeded()
+
     def latch_now(self, context: Context) -> None:
-        """Copy the current input into the state (for use without a Simulator)."""
+        """Copy the current input into the state now (this system's context)."""
         context.SetDiscreteState(self._input.Eval(context))
+
+
+def latch_inputs(diagram, root_context: Context) -> None:
+    """Latch every PolicyStepLatch in `diagram` (any depth) now, e.g. after an env reset that
+    restored the default context, so outputs read before the first step use the current inputs."""
+    for system in _leaf_systems(diagram):
+        if isinstance(system, PolicyStepLatch):
+            system.latch_now(system.GetMyMutableContextFromRoot(root_context))
+
+
+def _leaf_systems(system):
+    if hasattr(system, "GetSystems"):
+        for child in system.GetSystems():
+            yield from _leaf_systems(child)
+    else:
+        yield system
 
 
 class StateSiever(LeafSystem):
@@ -180,13 +207,15 @@ def _weights_callable(policy: Any, obs_dim: int, num: int) -> Callable:
 
 class MetaPolicySystem(LeafSystem):
     """Runs a meta-policy: input `observation`, output `weights` (num_primitives, on the simplex:
-    the policy's non-negative output, normalised to sum 1)."""
+    the policy's non-negative output, normalised to sum 1). With the identity as policy and
+    input_name="weights" it checks and normalises weights given from outside."""
 
-    def __init__(self, policy: Any, obs_dim: int, num_primitives: int, name: str = "meta_policy"):
+    def __init__(self, policy: Any, obs_dim: int, num_primitives: int, name: str = "meta_policy",
+                 input_name: str = "observation"):
         super().__init__()
         self.policy, self.obs_dim, self.num_primitives = policy, obs_dim, num_primitives
         self._run = _weights_callable(policy, obs_dim, num_primitives)
-        self._input = self.DeclareVectorInputPort("observation", obs_dim)
+        self._input = self.DeclareVectorInputPort(input_name, obs_dim)
         self.DeclareVectorOutputPort("weights", num_primitives, self._calc, _input_tickets(self, [self._input]))
         self.set_name(name)
 

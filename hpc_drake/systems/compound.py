@@ -8,7 +8,9 @@ For a compound task T with children c_1..c_P (hpc_drake.tasks.spec):
 
 Only the outermost Diagram latches its inputs once per policy step (PolicyStepLatch, see
 blocks.py); nested children are built with policy_period=None and run on the latched signal
-with no extra delay.
+with no extra delay. Before its first sample the latch holds neutral_observation(task) (and
+uniform weights); after restoring a default context, latch_inputs(diagram, context) latches
+the current inputs at once.
 
 Policy sources (`primitives`, `meta_policy`, and the values of a `primitives` dict):
 - None: the shipped checkpoint in training/checkpoints/<task>/ (hpc_drake.checkpoints); a
@@ -34,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, PassThrough
+from pydrake.systems.primitives import ConstantVectorSource
 
 from hpc_drake.checkpoints import CheckpointError, default_checkpoint_dir, load_policy
 from hpc_drake.composition import RULES
@@ -131,7 +133,11 @@ def _child_sources(spec: TaskSpec, primitives) -> dict[str, Any]:
 
 def _compound_child_spec(source, composition: str) -> CompoundSpec:
     if isinstance(source, CompoundSpec):
+        if isinstance(source.meta_policy, str) and source.meta_policy == "input":
+            raise ValueError("meta_policy='input' is only for the outermost controller, not a compound child")
         return CompoundSpec(source.primitives, source.meta_policy, source.composition or composition)
+    if isinstance(source, str) and source == "input":
+        raise ValueError("meta_policy='input' is only for the outermost controller, not a compound child")
     if source is None or (isinstance(source, str) and source == "scripted"):
         return CompoundSpec(source, None, composition)
     if isinstance(source, dict):
@@ -160,7 +166,8 @@ def build_compound_controller(task: str, primitives=None, meta_policy=None, comp
         raise ValueError(f"policy_period must be > 0 s or None, got {policy_period!r}")
     builder = DiagramBuilder()
     wiring = _Wiring(builder)
-    obs_port, weights_port = _observation_entry(builder, spec, policy_period, meta_policy == "input")
+    weights_input = isinstance(meta_policy, str) and meta_policy == "input"
+    obs_port, weights_port = _observation_entry(builder, spec, policy_period, weights_input)
     if spec.is_compound:
         mean, std, weights, child_weights = _add_compound(wiring, spec, obs_port, weights_port, primitives,
                                                           meta_policy, composition)
@@ -186,19 +193,31 @@ def build_compound_controller(task: str, primitives=None, meta_policy=None, comp
     return diagram
 
 
+def neutral_observation(task: str) -> np.ndarray:
+    """A well-formed placeholder observation (zeros, identity orientations): what the latch
+    holds before its first sample, so outputs read then are finite."""
+    spec = get_task(task)
+    obs = np.zeros(spec.observation_dim)
+    for name, sl in spec.feature_slices.items():
+        if name.endswith("orientation"):
+            obs[sl] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return obs
+
+
 def _observation_entry(builder, spec, policy_period, weights_input):
     """-> (observation source, weights source or None) for the inner systems: the latches'
     output ports, or without a latch the names of the diagram inputs (exported on first use).
     """
     if policy_period is None:
         return ("observation", "weights" if weights_input else None)
-    latch = builder.AddNamedSystem(f"{spec.name}_observation_latch",
-                                   PolicyStepLatch(spec.observation_dim, policy_period, "observation"))
+    latch = builder.AddNamedSystem(f"{spec.name}_observation_latch", PolicyStepLatch(
+        spec.observation_dim, policy_period, "observation", neutral_observation(spec.name)))
     builder.ExportInput(latch.GetInputPort("observation"), "observation")
     weights = None
     if weights_input:
+        num = len(spec.children)
         w_latch = builder.AddNamedSystem(f"{spec.name}_weights_latch",
-                                         PolicyStepLatch(len(spec.children), policy_period, "weights"))
+                                         PolicyStepLatch(num, policy_period, "weights", np.full(num, 1.0 / num)))
         builder.ExportInput(w_latch.GetInputPort("weights"), "weights")
         weights = w_latch.GetOutputPort("latched_weights")
     return latch.GetOutputPort("latched_observation"), weights
@@ -238,7 +257,8 @@ def _add_compound(wiring, spec, obs_port, weights_port, primitives, meta_policy,
     sources = _child_sources(spec, primitives)
     scripted = isinstance(primitives, str) and primitives == "scripted"
     # resolve everything before adding systems, so a missing checkpoint fails fast
-    meta = None if meta_policy == "input" else _load_meta(spec.name, meta_policy, scripted)
+    weights_input = isinstance(meta_policy, str) and meta_policy == "input"
+    meta = None if weights_input else _load_meta(spec.name, meta_policy, scripted)
     children = {}
     for child in spec.children:
         child_spec = get_task(child)
@@ -268,9 +288,12 @@ def _add_compound(wiring, spec, obs_port, weights_port, primitives, meta_policy,
                     child_weights[f"{child}_weights"] = port
                 elif port.get_name().endswith("_weights"):
                     child_weights[f"{child}_{port.get_name()}"] = port
-    if meta is None:  # meta_policy == "input"
-        wiring.connect(weights_port, composer.GetInputPort("weights"))
-        weights_out = _weights_passthrough(wiring, spec, weights_port)
+    if weights_input:  # check and normalise the given weights
+        weights_in = builder.AddSystem(MetaPolicySystem(_identity, len(spec.children), len(spec.children),
+                                                        f"{spec.name}_weights_input", input_name="weights"))
+        wiring.connect(weights_port, weights_in.GetInputPort("weights"))
+        builder.Connect(weights_in.GetOutputPort("weights"), composer.GetInputPort("weights"))
+        weights_out = weights_in.GetOutputPort("weights")
     else:
         meta_system = builder.AddSystem(MetaPolicySystem(meta, spec.observation_dim, len(spec.children),
                                                          f"{spec.name}_meta_policy"))
@@ -280,10 +303,13 @@ def _add_compound(wiring, spec, obs_port, weights_port, primitives, meta_policy,
     return composer.GetOutputPort("action_mean"), composer.GetOutputPort("action_std"), weights_out, child_weights
 
 
-def _weights_passthrough(wiring, spec, weights_port):
-    """The `weights` output when the weights come in from outside."""
-    if not isinstance(weights_port, str):
-        return weights_port  # the latch's output
-    passthrough = wiring.builder.AddNamedSystem(f"{spec.name}_weights_input", PassThrough(len(spec.children)))
-    wiring.connect("weights", passthrough.get_input_port())
-    return passthrough.get_output_port()
+def _identity(weights):
+    return weights
+
+
+def controller_diagrams() -> dict:
+    """name -> zero-argument builder of a scripted controller Diagram, for diagram rendering."""
+    return {
+        f"{task}_controller": (lambda task=task: build_compound_controller(task, primitives="scripted"))
+        for task in ("picking", "placing", "pick_and_place")
+    }

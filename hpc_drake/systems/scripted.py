@@ -15,31 +15,42 @@ large errors saturate at 4 cm (0.2 rad) per step.
 The geometric constants below depend on the robot workcell (EE frame, hand, table, box) and
 are meant to be tuned there; every class takes them as constructor arguments too.
 EE frame convention: its z axis points out of the hand toward the fingertips (a tool frame
-that points down at the table in the ready pose).
+that points down at the table in the ready pose). The grasp geometry and the box's rest
+height come from the workcell (hpc_drake.robot.grasp, hpc_drake.robot.scene).
 """
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from hpc_drake.robot import grasp as robot_grasp
+from hpc_drake.robot import scene
 from hpc_drake.tasks.spec import get_task
 
 # --- shared -------------------------------------------------------------------------------
 SCRIPTED_STD = 0.3  # pre-tanh std of every scripted primitive's Gaussian (all dims)
-POSITION_GAIN = 25.0 * 0.5  # pre-tanh action per metre of error: half the error per step
-ORIENTATION_GAIN = 5.0 * 0.5  # pre-tanh action per radian of error: half the error per step
+POSITION_GAIN = 25.0 * 3.0  # pre-tanh action per metre of error: half the error per step
+ORIENTATION_GAIN = 5.0 * 3.0  # pre-tanh action per radian of error: half the error per step
 TOOL_AXIS_DOWN = np.array([0.0, 0.0, -1.0])  # target direction of the EE z axis (world)
 TOUCH_THRESHOLD = 0.5  # touch feature above this = the hand touches the object
 GRIPPER_ACTION = 2.0  # pre-tanh gripper magnitude: tanh(2) = 0.96 -> ~0.1 rad per step
 
 # --- grasping -------------------------------------------------------------------------------
-GRASP_OFFSET = 0.0  # m, object centre = EE point + GRASP_OFFSET * EE z axis when grasped
-APPROACH_HEIGHT = 0.10  # m, hover height of the EE above the grasp point before descending
-DESCEND_XY_TOLERANCE = 0.02  # m, descend only when the EE is this close above the grasp point
-GRASP_TOLERANCE = 0.015  # m, close the fingers when the EE is this close to the grasp point
-FINGER_CLOSED_ANGLE = 0.9  # rad, finger angle at or above which the hand counts as closed
+# The workcell's grasp geometry (hpc_drake.robot.grasp, computed against the hand model): the
+# box centre sits at GRASP_POINT_IN_EE in the EE frame when held, and the fingers touch it at
+# FINGER_CONTACT_ANGLE. The EE goes to object - R_DOWN @ GRASP_POINT_IN_EE, as the tasks'
+# grasp_ee_position (hpc_drake.tasks.base) computes it.
+R_DOWN = np.diag([1.0, -1.0, -1.0])  # EE pointing down, EE x = world x (the ready pose)
+GRASP_POINT_IN_EE = np.asarray(robot_grasp.GRASP_POINT_IN_EE, dtype=float)
+APPROACH_HEIGHT = 0.10  # m, hover height of the EE above the grasp pose before descending
+DESCEND_XY_TOLERANCE = 0.02  # m, descend only when the EE is this close above the grasp pose
+GRASP_TOLERANCE = 0.015  # m, close the fingers when the EE is this close to the grasp pose
+# closed = within 0.05 rad of the angle at which the fingers meet the held box
+FINGER_CLOSED_ANGLE = robot_grasp.FINGER_CONTACT_ANGLE - 0.05  # rad
 LIFT_ACTION = 0.5  # pre-tanh dz while lifting: tanh(0.5) / 25 = 1.8 cm per step
 
 # --- releasing ----------------------------------------------------------------------------
@@ -47,26 +58,86 @@ RELEASE_TOLERANCE = 0.02  # m, open when the object is this close to the destina
 RETREAT_ACTION = 0.3  # pre-tanh dz once the object is let go (move the hand away, up)
 
 # --- meta-policies ------------------------------------------------------------------------
-PICK_SWITCH_DISTANCE = 0.15  # m, EE-to-grasp-point distance below which grasping takes over
-# (the picking task's reaching target is a pre-grasp pose about 0.12 m from the object)
+PICK_SWITCH_DISTANCE = 0.15  # m, EE-to-grasp-pose distance below which grasping takes over
+# (the picking task's reaching target is a pre-grasp pose 0.12 m above the grasp pose)
 PLACE_SWITCH_XY = 0.05  # m, object-to-destination xy distance below which releasing takes over
 BLEND_WIDTH = 0.01  # m, width of the logistic blend between two level-1 primitives
-OBJECT_REST_Z = 0.03  # m, height of the object's centre resting on the table (world z)
-LIFTED_CLEARANCE = 0.05  # m, object this far above its rest height (and held) = lifted
+OBJECT_REST_Z = scene.BOX_REST_Z  # m, height of the box centre resting on the table
+# the box counts as lifted this far above its rest height: the same rule as the tasks'
+# is_lifted, which switches pick_and_place's reach target from pre-grasp to place
+LIFTED_CLEARANCE = 0.03  # m (hpc_drake.tasks.base.LIFTED_CLEARANCE)
+
+
+def grasp_ee_position(object_position: np.ndarray) -> np.ndarray:
+    """Where the EE point goes (pointing down) for the object to sit in the grasp."""
+    return object_position - R_DOWN @ GRASP_POINT_IN_EE
 
 
 # --- rotation helpers (batched over leading dims) ------------------------------------------
+# Written with plain arithmetic: np.cross / np.linalg.norm cost tens of microseconds each on
+# small arrays, and these run several times per policy step.
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _norm(x: np.ndarray, keepdims: bool = True) -> np.ndarray:
+    return np.sqrt(np.sum(x * x, axis=-1, keepdims=keepdims))
+
+
 def rotation_from_6d(six: np.ndarray) -> np.ndarray:
     """(..., 6) = [R[:, 0], R[:, 1]] -> (..., 3, 3) rotation matrix (Gram-Schmidt)."""
+    six = np.asarray(six, dtype=float)
+    if six.ndim == 1:
+        return np.array(_rotation_from_6d_single(*six.tolist()))
     c0, c1 = six[..., 0:3], six[..., 3:6]
-    r0 = c0 / np.linalg.norm(c0, axis=-1, keepdims=True)
+    r0 = c0 / _norm(c0)
     c1 = c1 - np.sum(r0 * c1, axis=-1, keepdims=True) * r0
-    r1 = c1 / np.linalg.norm(c1, axis=-1, keepdims=True)
-    return np.stack([r0, r1, np.cross(r0, r1)], axis=-1)
+    r1 = c1 / _norm(c1)
+    return np.stack([r0, r1, _cross(r0, r1)], axis=-1)
+
+
+def _rotation_from_6d_single(a0, a1, a2, b0, b1, b2):
+    """One observation's rotation, in Python floats (the 1-D fast path; same maths)."""
+    n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    a0, a1, a2 = a0 / n, a1 / n, a2 / n
+    d = a0 * b0 + a1 * b1 + a2 * b2
+    b0, b1, b2 = b0 - d * a0, b1 - d * a1, b2 - d * a2
+    n = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+    b0, b1, b2 = b0 / n, b1 / n, b2 / n
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return [[a0, b0, c0], [a1, b1, c1], [a2, b2, c2]]
+
+
+def _rotation_vector_single(m) -> list[float]:
+    """One rotation (nested lists) -> rotation vector, Shepperd's method in Python floats."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
+    trace = m00 + m11 + m22
+    best = max(trace, m00, m11, m22)
+    s = math.sqrt(max(1.0 + 2.0 * best - trace, 1e-12))
+    if best == trace:
+        w, x, y, z = s / 2, (m21 - m12) / (2 * s), (m02 - m20) / (2 * s), (m10 - m01) / (2 * s)
+    elif best == m00:
+        w, x, y, z = (m21 - m12) / (2 * s), s / 2, (m01 + m10) / (2 * s), (m02 + m20) / (2 * s)
+    elif best == m11:
+        w, x, y, z = (m02 - m20) / (2 * s), (m01 + m10) / (2 * s), s / 2, (m12 + m21) / (2 * s)
+    else:
+        w, x, y, z = (m10 - m01) / (2 * s), (m02 + m20) / (2 * s), (m12 + m21) / (2 * s), s / 2
+    if w < 0:
+        w, x, y, z = -w, -x, -y, -z
+    sin_half = math.sqrt(x * x + y * y + z * z)
+    if sin_half <= 1e-12:
+        return [2.0 * x, 2.0 * y, 2.0 * z]
+    scale = 2.0 * math.atan2(sin_half, w) / sin_half
+    return [x * scale, y * scale, z * scale]
 
 
 def rotation_vector(rotation: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotation -> (..., 3) rotation vector (axis * angle, angle in [0, pi])."""
+    rotation = np.asarray(rotation, dtype=float)
+    if rotation.ndim == 2:
+        return np.array(_rotation_vector_single(rotation.tolist()))
     # Via the quaternion (Shepperd's method: divide by the largest of 4 candidates).
     m = rotation
     trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
@@ -86,7 +157,7 @@ def rotation_vector(rotation: np.ndarray) -> np.ndarray:
         q[..., k] = np.choose(choice, rows)
     q = q * np.where(q[..., :1] < 0, -1.0, 1.0)  # w >= 0: angle in [0, pi]
     vec = q[..., 1:]
-    sin_half = np.linalg.norm(vec, axis=-1, keepdims=True)
+    sin_half = _norm(vec)
     angle = 2.0 * np.arctan2(sin_half, q[..., :1])
     # angle / sin(angle/2) -> 2 as the angle -> 0
     scale = np.where(sin_half > 1e-12, angle / np.maximum(sin_half, 1e-12), 2.0)
@@ -99,29 +170,50 @@ def orientation_error(current_6d: np.ndarray, target_6d: np.ndarray) -> np.ndarr
     return rotation_vector(r_tgt @ np.swapaxes(r_cur, -1, -2))
 
 
+def _tool_axis_error_single(six, target_axis) -> np.ndarray:
+    rotation = _rotation_from_6d_single(*six.tolist())
+    z0, z1, z2 = rotation[0][2], rotation[1][2], rotation[2][2]
+    t0, t1, t2 = (float(v) for v in target_axis)
+    a0, a1, a2 = z1 * t2 - z2 * t1, z2 * t0 - z0 * t2, z0 * t1 - z1 * t0
+    sin = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    angle = math.atan2(sin, z0 * t0 + z1 * t1 + z2 * t2)
+    if sin > 1e-9:
+        return np.array([a0 / sin * angle, a1 / sin * angle, a2 / sin * angle])
+    return np.array([rotation[0][0] * angle, rotation[1][0] * angle, rotation[2][0] * angle])
+
+
 def tool_axis_error(current_6d: np.ndarray, target_axis: np.ndarray = TOOL_AXIS_DOWN) -> np.ndarray:
     """World-frame rotation vector of the smallest rotation taking the EE z axis to target_axis.
 
     The yaw about the tool axis is left free (the observation holds no object orientation).
     """
-    z = rotation_from_6d(current_6d)[..., :, 2]
+    current_6d = np.asarray(current_6d, dtype=float)
+    if current_6d.ndim == 1:
+        return _tool_axis_error_single(current_6d, target_axis)
+    rotation = rotation_from_6d(current_6d)
+    z = rotation[..., :, 2]
     target = np.broadcast_to(target_axis, z.shape)
-    axis = np.cross(z, target)
-    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    axis = _cross(z, target)
+    sin = _norm(axis)
     cos = np.sum(z * target, axis=-1, keepdims=True)
     angle = np.arctan2(sin, cos)
     # antiparallel (sin ~ 0, cos < 0): any axis perpendicular to z; take the EE x axis
-    fallback = rotation_from_6d(current_6d)[..., :, 0]
-    unit = np.where(sin > 1e-9, axis / np.maximum(sin, 1e-9), fallback)
+    unit = np.where(sin > 1e-9, axis / np.maximum(sin, 1e-9), rotation[..., :, 0])
     return unit * angle
 
 
-def _split(obs: np.ndarray, task: str) -> dict[str, np.ndarray]:
+@functools.lru_cache(maxsize=None)
+def _layout(task: str) -> tuple[int, tuple[tuple[str, slice], ...]]:
     spec = get_task(task)
+    return spec.observation_dim, tuple(spec.feature_slices.items())
+
+
+def _split(obs: np.ndarray, task: str) -> dict[str, np.ndarray]:
+    dim, slices = _layout(task)
     obs = np.asarray(obs, dtype=float)
-    if obs.shape[-1:] != (spec.observation_dim,):
-        raise ValueError(f"{task}: observation has shape {obs.shape}, expected (..., {spec.observation_dim})")
-    return {name: obs[..., sl] for name, sl in spec.feature_slices.items()}
+    if obs.shape[-1:] != (dim,):
+        raise ValueError(f"{task}: observation has shape {obs.shape}, expected (..., {dim})")
+    return {name: obs[..., sl] for name, sl in slices}
 
 
 def _logistic(x: np.ndarray) -> np.ndarray:
@@ -168,27 +260,27 @@ class ScriptedGrasping(_ScriptedPrimitive):
     task = "grasping"
 
     def __init__(self, std=SCRIPTED_STD, position_gain=POSITION_GAIN, orientation_gain=ORIENTATION_GAIN,
-                 grasp_offset=GRASP_OFFSET, approach_height=APPROACH_HEIGHT,
+                 approach_height=APPROACH_HEIGHT,
                  descend_xy_tolerance=DESCEND_XY_TOLERANCE, grasp_tolerance=GRASP_TOLERANCE,
                  finger_closed_angle=FINGER_CLOSED_ANGLE, lift_action=LIFT_ACTION,
                  gripper_action=GRIPPER_ACTION):
         super().__init__(std)
         self.position_gain, self.orientation_gain = position_gain, orientation_gain
-        self.grasp_offset, self.approach_height = grasp_offset, approach_height
+        self.approach_height = approach_height
         self.descend_xy_tolerance, self.grasp_tolerance = descend_xy_tolerance, grasp_tolerance
         self.finger_closed_angle, self.lift_action = finger_closed_angle, lift_action
         self.gripper_action = gripper_action
 
     def grasp_point(self, object_position):
-        """Where the EE point goes to grasp: offset from the object centre along -tool axis."""
-        return object_position - self.grasp_offset * TOOL_AXIS_DOWN
+        """Where the EE point goes to grasp (grasp_ee_position)."""
+        return grasp_ee_position(object_position)
 
     def phase(self, obs) -> np.ndarray:
         """0 approach (above), 1 descend, 2 close, 3 lift -- per observation."""
         f = _split(obs, self.task)
         err = self.grasp_point(f["object_position"]) - f["ee_position"]
-        xy = np.linalg.norm(err[..., :2], axis=-1)
-        dist = np.linalg.norm(err, axis=-1)
+        xy = _norm(err[..., :2], keepdims=False)
+        dist = _norm(err, keepdims=False)
         touching = f["touch"][..., 0] > TOUCH_THRESHOLD
         closed = f["finger_angle"][..., 0] >= self.finger_closed_angle
         close = (dist < self.grasp_tolerance) | (touching & (xy < self.descend_xy_tolerance))
@@ -226,7 +318,7 @@ class ScriptedReleasing(_ScriptedPrimitive):
     def __call__(self, obs):
         f = _split(obs, self.task)
         err = f["destination"] - f["object_position"]
-        arrived = np.linalg.norm(err, axis=-1, keepdims=True) < self.release_tolerance
+        arrived = _norm(err) < self.release_tolerance
         let_go = f["touch"] <= TOUCH_THRESHOLD  # nothing in the hand: open and move away
         retreat = np.broadcast_to(np.array([0.0, 0.0, self.retreat_action]), err.shape)
         move = np.where(let_go, retreat, self.position_gain * err)
@@ -242,13 +334,12 @@ class ScriptedPickingMeta:
 
     switch_distance: float = PICK_SWITCH_DISTANCE
     blend_width: float = BLEND_WIDTH
-    grasp_offset: float = GRASP_OFFSET
     task: str = "picking"
 
     def __call__(self, obs):
         f = _split(obs, self.task)
-        grasp = f["object_position"] - self.grasp_offset * TOOL_AXIS_DOWN
-        dist = np.linalg.norm(grasp - f["ee_position"], axis=-1, keepdims=True)
+        grasp = grasp_ee_position(f["object_position"])
+        dist = _norm(grasp - f["ee_position"])
         w_grasp = _logistic((self.switch_distance - dist) / self.blend_width)
         return np.concatenate([1.0 - w_grasp, w_grasp], -1)
 
@@ -264,7 +355,7 @@ class ScriptedPlacingMeta:
 
     def __call__(self, obs):
         f = _split(obs, self.task)
-        xy = np.linalg.norm(f["destination"][..., :2] - f["object_position"][..., :2], axis=-1, keepdims=True)
+        xy = _norm(f["destination"][..., :2] - f["object_position"][..., :2])
         w_release = _logistic((self.switch_xy - xy) / self.blend_width)
         return np.concatenate([1.0 - w_release, w_release], -1)
 
@@ -284,7 +375,7 @@ class ScriptedPickAndPlaceMeta:
         f = _split(obs, self.task)
         held = (f["touch"] > TOUCH_THRESHOLD) & (f["finger_angle"] >= self.finger_closed_angle)
         lifted = held & (f["object_position"][..., 2:3] > self.object_rest_z + self.lifted_clearance)
-        xy = np.linalg.norm(f["destination"][..., :2] - f["object_position"][..., :2], axis=-1, keepdims=True)
+        xy = _norm(f["destination"][..., :2] - f["object_position"][..., :2])
         placing = (lifted | (xy < self.switch_xy)).astype(float)
         return np.concatenate([1.0 - placing, placing], -1)
 

@@ -40,6 +40,7 @@ def workspace_penalty(ee_position) -> float:
 class ReachingTask(Task):
     spec = get_task("reaching")
     max_steps = MAX_STEPS
+    samples_reach_target = True
 
     def sample_start(self, rng):
         start = rng.uniform(WORKSPACE_LOW, WORKSPACE_HIGH)

@@ -22,6 +22,20 @@ FEATURE_SIZES: dict[str, int] = {
     "reach_target_orientation": 6,  # q_r
 }
 
+# Feature name -> (low, high) for the observation space: orientations are unit columns,
+# positions lie well inside +-POSITION_BOUND of the robot base.
+POSITION_BOUND = 5.0  # m
+FEATURE_BOUNDS: dict[str, tuple[float, float]] = {
+    "touch": (0.0, 1.0),
+    "ee_position": (-POSITION_BOUND, POSITION_BOUND),
+    "ee_orientation": (-1.0, 1.0),
+    "finger_angle": (0.0, 2.0),  # the finger joint limits
+    "object_position": (-POSITION_BOUND, POSITION_BOUND),
+    "destination": (-POSITION_BOUND, POSITION_BOUND),
+    "reach_target_position": (-POSITION_BOUND, POSITION_BOUND),
+    "reach_target_orientation": (-1.0, 1.0),
+}
+
 ACTION_NAMES: tuple[str, ...] = ("dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper")
 POSE_ACTIONS = ACTION_NAMES[:6]
 
@@ -45,6 +59,12 @@ class TaskSpec:
     @property
     def feature_slices(self) -> dict[str, slice]:
         return feature_slices(self.features)
+
+    def observation_bounds(self):
+        """(low, high) arrays of the observation space, feature by feature."""
+        low = [FEATURE_BOUNDS[f][0] for f in self.features for _ in range(FEATURE_SIZES[f])]
+        high = [FEATURE_BOUNDS[f][1] for f in self.features for _ in range(FEATURE_SIZES[f])]
+        return low, high
 
     @property
     def is_compound(self) -> bool:

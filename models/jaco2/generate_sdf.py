@@ -60,6 +60,9 @@ FINGER_MASS = 0.010  # facts: about 10 g
 # Finger PD (plant-side, solved implicitly by SAP). The effort limit caps the squeeze:
 # 0.25 N m over the ~6 cm lever is ~4 N per finger, ~20x what friction needs for 17 g.
 FINGER_KP, FINGER_KD, FINGER_EFFORT = 2.0, 0.02, 0.25
+# The thumb (finger_1) faces the pair (fingers 2, 3) alone: twice their effort limit balances
+# the squeeze, so a held box stays centred instead of being pushed onto the thumb side.
+FINGER_EFFORT_SCALE = {"finger_1": 2.0, "finger_2": 1.0, "finger_3": 1.0}
 FINGER_FRICTION = 1.0
 HAND_FRICTION = 0.8
 # Hand (link_6) collision: a cylinder around the palm, between the wrist and the knuckles.
@@ -203,7 +206,8 @@ def hand_model() -> str:
         '    <pose relative_to="arm::link_6"/>\n',
         # massless mount welded to link_6 (the hand's mass is link_6's); it only gives the
         # fingers a parent in this model instance, so the hand has its own state/ports.
-        '    <link name="mount"/>\n',
+        '    <link name="mount"><inertial><mass>0</mass><inertia><ixx>0</ixx><iyy>0</iyy><izz>0</izz>'
+        '<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial></link>\n',
     ]
     for name, xyz, rpy in FINGERS:
         parts.append(f'    <link name="{name}">\n')
@@ -222,10 +226,10 @@ def hand_model() -> str:
       <child>{name}</child>
       <axis>
         <xyz>0 0 1</xyz>
-        <limit><lower>{FINGER_LIMITS[0]}</lower><upper>{FINGER_LIMITS[1]}</upper><effort>{FINGER_EFFORT}</effort></limit>
+        <limit><lower>{FINGER_LIMITS[0]}</lower><upper>{FINGER_LIMITS[1]}</upper><effort>{FINGER_EFFORT * FINGER_EFFORT_SCALE[name]}</effort></limit>
         <dynamics><damping>0.001</damping></dynamics>
       </axis>
-      <drake:controller_gains p="{FINGER_KP}" d="{FINGER_KD}"/>
+      <drake:controller_gains p="{FINGER_KP * FINGER_EFFORT_SCALE[name]}" d="{FINGER_KD * FINGER_EFFORT_SCALE[name]}"/>
     </joint>
 """)
     parts.append("  </model>\n")

@@ -1,0 +1,97 @@
+"""`hpc-drake diagram`: render system diagrams to SVG and PNG (pydot + Graphviz `dot`).
+
+A small registry maps a name to a function that builds a Diagram; others add theirs with
+
+    from hpc_drake.diagrams import register
+    @register("picking_controller")
+    def _build(): return build_compound_controller("picking", primitives="scripted")
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+DIAGRAMS: dict[str, Callable[[], object]] = {}
+
+
+def register(name: str):
+    """Decorator: add a zero-argument Diagram builder under `name`."""
+    def wrap(build: Callable[[], object]):
+        if name in DIAGRAMS:
+            raise ValueError(f"diagram {name!r} is already registered")
+        DIAGRAMS[name] = build
+        return build
+    return wrap
+
+
+@register("station")
+def _station():
+    """The workcell with its controllers: plant, OSC, ee pose, action-to-target, gripper."""
+    from hpc_drake.control.station import build_station
+
+    diagram, _ = build_station()
+    return diagram
+
+
+@register("workcell")
+def _workcell():
+    """The plant and scene graph alone (table, box, destination marker, Jaco2)."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from hpc_drake.robot.workcell import make_workcell
+
+    builder = DiagramBuilder()
+    make_workcell(builder)
+    diagram = builder.Build()
+    diagram.set_name("workcell")
+    return diagram
+
+
+def render(diagram, out_dir, name: str, max_depth: int | None = None) -> list[Path]:
+    """Write <out_dir>/<name>.svg and .png for `diagram`; returns the paths."""
+    import pydot
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dot = diagram.GetGraphvizString() if max_depth is None else diagram.GetGraphvizString(max_depth=max_depth)
+    graphs = pydot.graph_from_dot_data(dot)
+    if not graphs:
+        raise RuntimeError(f"pydot could not parse the Graphviz string of {name!r}")
+    graph = graphs[0]
+    paths = [out / f"{name}.svg", out / f"{name}.png"]
+    try:
+        graph.write_svg(str(paths[0]))
+        graph.write_png(str(paths[1]))
+    except FileNotFoundError as err:  # pydot raises this when `dot` is missing
+        raise RuntimeError("Graphviz `dot` not found: install graphviz (apt-get install graphviz)") from err
+    return paths
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--out", default="diagrams", help="output directory (default: diagrams)")
+    parser.add_argument("names", nargs="*", help=f"diagrams to render (default: all registered)")
+
+
+def run(args) -> int:
+    _load_plugins()
+    names = args.names or sorted(DIAGRAMS)
+    unknown = [n for n in names if n not in DIAGRAMS]
+    if unknown:
+        raise SystemExit(f"unknown diagram(s) {unknown}; known: {sorted(DIAGRAMS)}")
+    for name in names:
+        for path in render(DIAGRAMS[name](), args.out, name):
+            print(f"wrote {path}")
+    return 0
+
+
+def _load_plugins() -> None:
+    """Import modules that register more diagrams, when they exist (systems, envs)."""
+    import importlib
+
+    for module in ("hpc_drake.systems.diagrams", "hpc_drake.envs.diagrams"):
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as err:
+            if err.name != module:
+                raise

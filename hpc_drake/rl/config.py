@@ -1,0 +1,184 @@
+"""Training configs: one TOML file per experiment -> typed dataclasses.
+
+    [env]                        # the environment, made with gymnasium.make(id, **kwargs)
+    id = "Pendulum-v1"
+    kwargs = {}                  # e.g. { mode = "meta", primitives = "scripted" }
+    eval_kwargs = {}             # merged over kwargs for the evaluation env
+
+    [algo]
+    name = "sac"                 # "sac" (primitives) | "meta_sac" (meta-policies)
+    ...                          # SACConfig / MetaSACConfig fields (rl/sac.py, rl/meta_sac.py)
+
+    [train]                      # TrainConfig below
+    total_steps = 20000
+
+Every field is checked: an unknown field, a missing required one or a wrong type stops
+with ConfigError naming the file, the table and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hpc_drake.rl.meta_sac import MetaSACConfig
+from hpc_drake.rl.sac import SACConfig
+
+ALGORITHMS: dict[str, type] = {"sac": SACConfig, "meta_sac": MetaSACConfig}
+
+
+class ConfigError(ValueError):
+    """A training config that cannot be used (the message names file and field)."""
+
+
+@dataclass
+class EnvConfig:
+    id: str
+    kwargs: dict = field(default_factory=dict)
+    eval_kwargs: dict = field(default_factory=dict)
+
+
+@dataclass
+class TrainConfig:
+    total_steps: int = 100_000  # env steps
+    seed: int = 0
+    eval_every: int = 10_000  # env steps between evaluations; 0: only at the end
+    eval_episodes: int = 10  # 0: no evaluation
+    eval_seed: int = 0  # evaluation episode k resets with seed eval_seed + k
+    checkpoint_every: int = 10_000  # env steps between training checkpoints; 0: only at the end
+    out_dir: str | None = None  # None: runs/<config file stem>
+    torch_threads: int = 1  # 1 keeps runs bit-reproducible
+    progress: bool = True  # tqdm bar (only shown on a terminal)
+    tensorboard: bool = True  # only used when the tensorboard package is installed
+
+    def __post_init__(self):
+        for name in ("total_steps", "eval_every", "eval_episodes", "eval_seed", "checkpoint_every", "seed"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.torch_threads < 1:
+            raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
+
+
+@dataclass
+class ExperimentConfig:
+    env: EnvConfig
+    algo_name: str
+    algo: SACConfig
+    train: TrainConfig
+    name: str = "experiment"  # the config file's stem
+    path: str | None = None  # where it was read from
+
+    def to_dict(self) -> dict:
+        """The TOML tables as plain data (what a checkpoint records)."""
+        return {
+            "env": dataclasses.asdict(self.env),
+            "algo": {"name": self.algo_name, **dataclasses.asdict(self.algo)},
+            "train": dataclasses.asdict(self.train),
+        }
+
+    @property
+    def eval_env_kwargs(self) -> dict:
+        return {**self.env.kwargs, **self.env.eval_kwargs}
+
+
+def load_config(path) -> ExperimentConfig:
+    """Read and check a TOML training config."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    return config_from_dict(data, source=str(path), name=path.stem)
+
+
+def config_from_dict(data: dict, *, source: str = "<config>", name: str = "experiment") -> ExperimentConfig:
+    unknown = set(data) - {"env", "algo", "train"}
+    if unknown:
+        raise ConfigError(f"{source}: unknown table(s) {sorted(unknown)}; expected [env], [algo], [train]")
+    for table in ("env", "algo"):
+        if table not in data:
+            raise ConfigError(f"{source}: missing table [{table}]")
+    algo = dict(data["algo"])
+    algo_name = algo.pop("name", None)
+    if algo_name not in ALGORITHMS:
+        raise ConfigError(f"{source}: [algo] name must be one of {list(ALGORITHMS)}, got {algo_name!r}")
+    return ExperimentConfig(
+        env=_build(EnvConfig, data["env"], "env", source),
+        algo_name=algo_name,
+        algo=_build(ALGORITHMS[algo_name], algo, "algo", source),
+        train=_build(TrainConfig, data.get("train", {}), "train", source),
+        name=name,
+        path=source,
+    )
+
+
+def _build(cls, table, section: str, source: str):
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: [{section}] must be a table")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{source}: unknown field(s) {unknown} in [{section}]; known fields: {sorted(fields)}"
+        )
+    for name, f in fields.items():
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if required and name not in table:
+            raise ConfigError(f"{source}: [{section}] is missing the required field {name!r}")
+    values = {}
+    for key, value in table.items():
+        if not _matches(value, hints[key]):
+            raise ConfigError(
+                f"{source}: [{section}] field {key!r} must be {_describe(hints[key])}, "
+                f"got {type(value).__name__} {value!r}"
+            )
+        values[key] = float(value) if _is_float(hints[key]) and isinstance(value, int) else value
+    try:
+        return cls(**values)
+    except ValueError as e:
+        raise ConfigError(f"{source}: [{section}] {e}") from None
+
+
+def _is_float(hint) -> bool:
+    return hint is float or (typing.get_origin(hint) in (typing.Union, types.UnionType) and float in typing.get_args(hint))
+
+
+def _matches(value, hint) -> bool:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_matches(value, h) for h in typing.get_args(hint))
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:  # TOML writes 1 for 1.0; accept ints
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if hint is dict or origin is dict:
+        return isinstance(value, dict)
+    if origin is list:
+        (item,) = typing.get_args(hint)
+        return isinstance(value, list) and all(_matches(v, item) for v in value)
+    raise TypeError(f"config type {hint!r} is not supported")  # a bug in a dataclass here
+
+
+def _describe(hint) -> str:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(h) for h in typing.get_args(hint) if h is not type(None))
+    if origin is list:
+        return f"a list of {_describe(typing.get_args(hint)[0])}"
+    if hint is dict or origin is dict:
+        return "a table"
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}.get(hint, str(hint))

@@ -1,0 +1,372 @@
+"""The training loop shared by SAC (primitives) and meta-SAC (meta-policies).
+
+Run directory (out_dir):
+    config.toml, config.json   the config as given / as used (after overrides)
+    progress.csv               one row per training episode (logger.COLUMNS)
+    evaluations.json           every periodic evaluation, and the best one
+    train_state.pt             the latest resumable training checkpoint
+    best/, last/               exported policies (policy_io.export_policy)
+    tb/                        TensorBoard events, when tensorboard is installed
+
+Determinism and resume. Training episode e resets the env with a seed derived from
+(train.seed, e), and evaluation episodes use seeds below 2**30 while training seeds are
+>= 2**30, so the two never meet. Envs cannot be pickled in general, so a checkpoint holds
+everything else (networks, optimisers, alpha, replay buffer, RNG states of python / numpy /
+torch / the trainer / the buffer / the agent, counters, log position, evaluations) and,
+for the episode under way, its seed and the actions taken so far: on resume the env is
+reset with that seed and the actions are replayed, which puts a deterministic env back in
+exactly the same state (checked against the saved observation). So a checkpoint can be
+taken at any step, and a resumed run equals an uninterrupted one on one thread.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import shutil
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hpc_drake.rl.config import ConfigError, ExperimentConfig
+from hpc_drake.rl.envutil import ActionMap, box_dim, describe_env, make_env, policy_fn
+from hpc_drake.rl.evaluate import HELD_OUT_SEEDS, evaluate_policy, write_json
+from hpc_drake.rl.logger import LOSS_COLUMNS, CSVLogger, Progress, TensorBoardLogger
+from hpc_drake.rl.meta_sac import MetaSAC
+from hpc_drake.rl.policy_io import export_policy
+from hpc_drake.rl.replay import ReplayBuffer
+from hpc_drake.rl.sac import SAC
+
+CHECKPOINT_NAME = "train_state.pt"
+CHECKPOINT_FORMAT = 1
+# train-config fields that may change between a run and its resumption
+RESUMABLE_CHANGES = {"total_steps", "out_dir", "progress", "tensorboard", "eval_every", "checkpoint_every"}
+
+
+def train_episode_seed(seed: int, episode: int) -> int:
+    """Env reset seed of training episode `episode`: in [2**30, 2**31), never an eval seed."""
+    state = np.random.SeedSequence([seed, episode]).generate_state(1)[0]
+    return HELD_OUT_SEEDS + int(state) % HELD_OUT_SEEDS
+
+
+def make_agent(config: ExperimentConfig, obs_dim: int, act_dim: int) -> SAC:
+    if config.algo_name == "meta_sac":
+        return MetaSAC(obs_dim, act_dim, config.algo, seed=_seeds(config.train.seed, 3))
+    return SAC(obs_dim, act_dim, config.algo)
+
+
+def _seeds(seed: int, stream: int) -> list[int]:
+    """Independent numpy streams from one seed (default_rng([seed, stream]))."""
+    return [seed, stream]
+
+
+class Trainer:
+    def __init__(self, config: ExperimentConfig, *, resume: bool = False, overwrite: bool = False):
+        self.config = config
+        train, algo = config.train, config.algo
+        self.out_dir = Path(train.out_dir or Path("runs") / config.name)
+        self.checkpoint_path = self.out_dir / CHECKPOINT_NAME
+        if train.eval_episodes and train.eval_seed + train.eval_episodes > HELD_OUT_SEEDS:
+            raise ConfigError(f"{config.path}: [train] eval_seed + eval_episodes must be <= 2**30 (held-out seeds)")
+        if algo.normalize_obs and algo.warmup_steps == 0:
+            raise ConfigError(f"{config.path}: [algo] normalize_obs needs warmup_steps > 0 (its statistics come from the warm-up)")
+        if resume and not self.checkpoint_path.is_file():
+            raise FileNotFoundError(f"cannot resume: no training checkpoint {str(self.checkpoint_path)!r}")
+        if not resume and self.checkpoint_path.exists() and not overwrite:
+            raise FileExistsError(
+                f"{self.out_dir} already holds a training run ({CHECKPOINT_NAME}); resume it, "
+                "or pass overwrite (--overwrite) or another out dir (--out)"
+            )
+
+        torch.set_num_threads(train.torch_threads)
+        random.seed(train.seed)
+        np.random.seed(train.seed % 2**32)
+        torch.manual_seed(train.seed)
+
+        self.env = make_env(config.env.id, config.env.kwargs)
+        self.eval_env = make_env(config.env.id, config.eval_env_kwargs) if train.eval_episodes else None
+        obs_dim = box_dim(self.env.observation_space, "observation", config.env.id)
+        act_dim = box_dim(self.env.action_space, "action", config.env.id)
+        self.agent = make_agent(config, obs_dim, act_dim)
+        self.action_map = ActionMap(self.env.action_space, self.agent.kind)
+        self.description = describe_env(self.env, config.env.id, self.agent.kind)
+        self.buffer = ReplayBuffer(obs_dim, act_dim, algo.buffer_size, n_step=algo.n_step, gamma=algo.gamma,
+                                   seed=_seeds(train.seed, 1))
+        self.rng = np.random.default_rng(_seeds(train.seed, 2))  # warm-up actions
+
+        # counters and the episode under way
+        self.env_steps = self.episodes = 0
+        self.update_credit = 0.0
+        self.obs = None
+        self.episode_seed, self.episode_actions = None, []
+        self.episode_return, self.episode_length = 0.0, 0
+        self.loss_sums, self.loss_count = {}, 0
+        self.evaluations: list[dict] = []
+        self.best_score = None
+        self.sim_errors = 0
+        csv_rows = None
+        if resume:
+            csv_rows = self._load_checkpoint()
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self._write_config()
+        self.csv = CSVLogger(self.out_dir / "progress.csv", resume_rows=csv_rows)
+        self.tb = TensorBoardLogger(self.out_dir / "tb", enabled=train.tensorboard,
+                                    purge_step=self.env_steps if resume else None)
+
+    # -- the loop ----------------------------------------------------------------------
+    def train(self) -> dict:
+        """Train up to train.total_steps env steps; returns a summary."""
+        cfg = self.config.train
+        self.progress = Progress(cfg.total_steps, self.env_steps, enabled=cfg.progress)
+        self._start_wall = time.perf_counter()
+        self._row_clock = (self._start_wall, self.env_steps)
+        try:
+            while self.env_steps < cfg.total_steps:
+                self._step()
+                self.progress.step()
+                if cfg.eval_every and self.env_steps % cfg.eval_every == 0:
+                    self._evaluate_and_export()
+                if cfg.checkpoint_every and self.env_steps % cfg.checkpoint_every == 0:
+                    self.save_checkpoint()
+            last_eval = self.evaluations[-1]["env_steps"] if self.evaluations else None
+            if last_eval != self.env_steps:
+                self._evaluate_and_export()
+            self.save_checkpoint()
+        finally:
+            self.progress.close()
+            self.csv.close()
+            self.tb.close()
+        return {
+            "env_steps": self.env_steps,
+            "episodes": self.episodes,
+            "updates": self.agent.updates,
+            "out_dir": str(self.out_dir),
+            "final_evaluation": self.evaluations[-1] if self.evaluations else None,
+            "best_score": self.best_score,
+        }
+
+    def _step(self) -> None:
+        algo = self.config.algo
+        if self.obs is None:
+            self._start_episode()
+        if self.env_steps < algo.warmup_steps:
+            action = self.agent.random_action(self.rng)
+        else:
+            action = self.agent.act(self.obs, deterministic=False)
+        next_obs, reward, terminated, truncated, info = self.env.step(self.action_map(action))
+        self.episode_actions.append(action)
+        self.env_steps += 1
+        self.episode_length += 1
+        self.episode_return += float(reward)
+
+        if np.all(np.isfinite(next_obs)) and math.isfinite(reward):
+            self.buffer.add(self.obs, action, reward, next_obs, terminated, truncated)
+            ended = terminated or truncated
+        else:  # a broken step (e.g. a simulation error): drop it and end the episode here
+            self.buffer.truncate_episode(self.obs)
+            ended = True
+        if info.get("sim_error"):  # a truncation like any other: the episode just ends
+            self.sim_errors += 1
+            if not ended:  # in case the env did not flag it as a truncation itself
+                self.buffer.truncate_episode(next_obs)
+                ended = True
+
+        if algo.normalize_obs and self.env_steps == algo.warmup_steps:
+            self.agent.set_observation_statistics(*self.buffer.observation_statistics())
+        if self.env_steps >= algo.warmup_steps:
+            self.update_credit += algo.updates_per_step
+            while self.update_credit >= 1.0:
+                self.update_credit -= 1.0
+                losses = self.agent.update(self.buffer.sample(algo.batch_size))
+                for key, value in losses.items():
+                    self.loss_sums[key] = self.loss_sums.get(key, 0.0) + value
+                self.loss_count += 1
+        if ended:
+            self._end_episode(info)
+        else:
+            self.obs = next_obs
+
+    def _start_episode(self) -> None:
+        self.episode_seed = train_episode_seed(self.config.train.seed, self.episodes)
+        self.obs, _ = self.env.reset(seed=self.episode_seed)
+        self.episode_actions, self.episode_return, self.episode_length = [], 0.0, 0
+
+    def _end_episode(self, info: dict) -> None:
+        self.episodes += 1
+        success = bool(info["is_success"]) if "is_success" in info else None
+        now = time.perf_counter()
+        clock, steps = self._row_clock
+        row = {
+            "env_steps": self.env_steps,
+            "episodes": self.episodes,
+            "episode_return": self.episode_return,
+            "episode_length": self.episode_length,
+            "success": None if success is None else int(success),
+            "steps_per_s": (self.env_steps - steps) / max(now - clock, 1e-9),
+        }
+        if self.loss_count:
+            row.update({k: v / self.loss_count for k, v in self.loss_sums.items() if k in LOSS_COLUMNS})
+        row["wall_time_s"] = now - self._start_wall
+        self.csv.write(row)
+        self.tb.scalars({k: v for k, v in row.items() if k not in ("env_steps", "episodes")}, self.env_steps)
+        self.progress.episode(self.episode_return, success)
+        self.loss_sums, self.loss_count = {}, 0
+        self._row_clock = (now, self.env_steps)
+        self.obs = None
+
+    # -- evaluation and export -----------------------------------------------------------
+    def _evaluate_and_export(self) -> None:
+        cfg = self.config.train
+        if self.eval_env is None:
+            return
+        result = evaluate_policy(
+            self.eval_env,
+            policy_fn(self.agent.policy_module(), self.agent.kind, self.action_map),
+            cfg.eval_episodes,
+            cfg.eval_seed,
+        )
+        result = {"env_steps": self.env_steps, **result}
+        self.evaluations.append(result)
+        self.tb.scalars({k: v for k, v in result.items() if k in ("success_rate", "mean_return", "mean_length")
+                         and v is not None}, self.env_steps, prefix="eval")
+        score = [result["success_rate"] if result["success_rate"] is not None else -math.inf, result["mean_return"]]
+        summary = {k: v for k, v in result.items() if k != "returns"}
+        self._export(self.out_dir / "last", summary)
+        if self.best_score is None or score > self.best_score:
+            self.best_score = score
+            self._export(self.out_dir / "best", summary)
+        write_json(self.out_dir / "evaluations.json", {
+            "config": self.config.name,
+            "evaluations": [{k: v for k, v in e.items() if k != "returns"} for e in self.evaluations],
+            "best": next(e for e in reversed(self.evaluations) if self._score(e) == self.best_score),
+        })
+
+    @staticmethod
+    def _score(e: dict) -> list:
+        return [e["success_rate"] if e["success_rate"] is not None else -math.inf, e["mean_return"]]
+
+    def _export(self, directory: Path, evaluation: dict) -> None:
+        export_policy(
+            directory,
+            self.agent.policy_module(),
+            kind=self.agent.kind,
+            task=self.description["task"],
+            feature_names=self.description["feature_names"],
+            action_names=self.description["action_names"],
+            hidden_sizes=list(self.config.algo.hidden_sizes),
+            training_steps=self.env_steps,
+            seed=self.config.train.seed,
+            evaluation=evaluation,
+            extra={
+                "env_id": self.config.env.id,
+                "env_kwargs": self.config.eval_env_kwargs,
+                "train_env_kwargs": self.config.env.kwargs,
+                "algo": self.config.algo_name,
+                "config": self.config.to_dict(),
+            },
+        )
+
+    # -- checkpoints ---------------------------------------------------------------------
+    def save_checkpoint(self) -> Path:
+        """Everything needed to continue, written atomically (temp file + os.replace)."""
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "config": self.config.to_dict(),
+            "agent": self.agent.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "rng": {
+                "python": random.getstate(),
+                "numpy": np.random.get_state(),
+                "torch": torch.get_rng_state(),
+                "trainer": self.rng.bit_generator.state,
+            },
+            "counters": {
+                "env_steps": self.env_steps,
+                "episodes": self.episodes,
+                "update_credit": self.update_credit,
+                "sim_errors": self.sim_errors,
+            },
+            "episode": {
+                "seed": self.episode_seed if self.obs is not None else None,
+                "actions": list(self.episode_actions) if self.obs is not None else [],
+                "obs": None if self.obs is None else np.asarray(self.obs).copy(),
+                "return": self.episode_return,
+                "length": self.episode_length,
+            },
+            "log": {"csv_rows": self.csv.rows, "loss_sums": dict(self.loss_sums), "loss_count": self.loss_count},
+            "evaluations": self.evaluations,
+            "best_score": self.best_score,
+        }
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        tmp = self.checkpoint_path.with_name(self.checkpoint_path.name + ".tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, self.checkpoint_path)
+        return self.checkpoint_path
+
+    def _load_checkpoint(self) -> int:
+        # our own file, holding numpy arrays and RNG tuples: a full (trusted) unpickle
+        state = torch.load(self.checkpoint_path, map_location="cpu", weights_only=False)
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"{self.checkpoint_path}: unknown checkpoint format {state.get('format')!r}")
+        self._check_same_config(state["config"])
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["buffer"])
+        c = state["counters"]
+        self.env_steps, self.episodes = c["env_steps"], c["episodes"]
+        self.update_credit, self.sim_errors = c["update_credit"], c["sim_errors"]
+        log = state["log"]
+        self.loss_sums, self.loss_count = dict(log["loss_sums"]), log["loss_count"]
+        self.evaluations, self.best_score = state["evaluations"], state["best_score"]
+        ep = state["episode"]
+        if ep["obs"] is not None:
+            self._replay_episode(ep)
+        # restore RNGs last: building the agent and replaying the env may have used them
+        rng = state["rng"]
+        random.setstate(rng["python"])
+        np.random.set_state(rng["numpy"])
+        torch.set_rng_state(rng["torch"])
+        self.rng.bit_generator.state = rng["trainer"]
+        return log["csv_rows"]
+
+    def _replay_episode(self, ep: dict) -> None:
+        """Put the env back mid-episode: reset with the episode's seed, replay its actions."""
+        self.episode_seed = ep["seed"]
+        obs, _ = self.env.reset(seed=ep["seed"])
+        for action in ep["actions"]:
+            obs, *_ = self.env.step(self.action_map(action))
+        if not np.array_equal(np.asarray(obs), ep["obs"]):
+            warnings.warn(
+                f"{self.config.env.id}: replaying the episode under way did not reproduce its observation "
+                "(the env is not deterministic given seed and actions); resuming from the replayed state",
+                stacklevel=2,
+            )
+        self.obs = obs
+        self.episode_actions = list(ep["actions"])
+        self.episode_return, self.episode_length = ep["return"], ep["length"]
+
+    def _check_same_config(self, saved: dict) -> None:
+        current = self.config.to_dict()
+        diffs = []
+        for table in ("env", "algo", "train"):
+            for key in sorted(set(saved[table]) | set(current[table])):
+                if table == "train" and key in RESUMABLE_CHANGES:
+                    continue
+                if saved[table].get(key) != current[table].get(key):
+                    diffs.append(f"[{table}] {key}: checkpoint {saved[table].get(key)!r}, config {current[table].get(key)!r}")
+        if diffs:
+            raise ConfigError(f"{self.config.path}: does not match the checkpoint {self.checkpoint_path}: " + "; ".join(diffs))
+
+    def _write_config(self) -> None:
+        if self.config.path and Path(self.config.path).is_file():
+            target = self.out_dir / "config.toml"
+            if Path(self.config.path).resolve() != target.resolve():
+                shutil.copyfile(self.config.path, target)
+        with open(self.out_dir / "config.json", "w") as f:
+            json.dump({"name": self.config.name, **self.config.to_dict()}, f, indent=2, default=str)
+            f.write("\n")
+

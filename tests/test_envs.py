@@ -1,0 +1,196 @@
+"""The six Gymnasium envs over the Drake diagram: API, layout, resets, rewards, errors."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import hpc_drake  # noqa: F401  (registers the envs)
+from hpc_drake.envs import ENV_IDS
+from hpc_drake.robot import scene
+from hpc_drake.tasks import grasping, placing, reaching, releasing
+from hpc_drake.tasks.base import grasp_ee_position, rotation_angle
+from hpc_drake.tasks.features import rotation_from_6d
+
+LEVEL1 = ["hpc_drake/Reaching-v0", "hpc_drake/Grasping-v0", "hpc_drake/Releasing-v0"]
+COMPOUND = ["hpc_drake/Picking-v0", "hpc_drake/Placing-v0", "hpc_drake/PickAndPlace-v0"]
+
+
+@pytest.fixture(scope="module")
+def envs():
+    """One env per (id, mode), built once for the module (a build takes about 0.5 s)."""
+    cache = {}
+
+    def get(env_id, **kwargs):
+        key = (env_id, tuple(sorted(kwargs.items())))
+        if key not in cache:
+            cache[key] = gym.make(env_id, **kwargs).unwrapped
+        return cache[key]
+
+    return get
+
+
+@pytest.mark.parametrize("env_id", list(ENV_IDS))
+def test_check_env_flat(env_id):
+    check_env(gym.make(env_id, mode="flat").unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", COMPOUND)
+def test_check_env_meta_scripted(env_id):
+    check_env(gym.make(env_id, mode="meta", primitives="scripted").unwrapped,
+              skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", LEVEL1)
+def test_meta_mode_on_a_level_one_task_raises(env_id):
+    with pytest.raises(ValueError, match="level-1 skill"):
+        gym.make(env_id, mode="meta", primitives="scripted")
+
+
+def test_unknown_mode_raises():
+    with pytest.raises(ValueError, match="mode must be one of"):
+        gym.make("hpc_drake/Reaching-v0", mode="hierarchical")
+
+
+def test_observation_layout_matches_the_plant(envs):
+    env = envs("hpc_drake/PickAndPlace-v0")
+    obs, _ = env.reset(seed=3)
+    obs, *_ = env.step(np.zeros(7))
+    wc, pc = env.station.workcell, env._plant_context
+    s = env.feature_slices
+    ee_p, ee_R = wc.ee_pose(pc)
+    np.testing.assert_allclose(obs[s["ee_position"]], ee_p, atol=1e-12)
+    np.testing.assert_allclose(rotation_from_6d(obs[s["ee_orientation"]]), ee_R, atol=1e-9)
+    np.testing.assert_allclose(obs[s["finger_angle"]], [np.mean(wc.finger_angles(pc))], atol=1e-12)
+    np.testing.assert_allclose(obs[s["object_position"]], wc.box_pose(pc)[0], atol=1e-12)
+    np.testing.assert_allclose(obs[s["destination"]], wc.destination(pc), atol=1e-12)
+    assert obs[s["touch"]][0] in (0.0, 1.0)
+    assert list(s) == list(env.spec_task.features)
+    assert s["reach_target_orientation"].stop == obs.shape[0] == 1 + 3 + 6 + 1 + 3 + 3 + 3 + 6
+
+
+def test_reset_is_deterministic(envs):
+    env = envs("hpc_drake/Grasping-v0")
+    runs = []
+    for _ in range(2):
+        obs, _ = env.reset(seed=11)
+        rng = np.random.default_rng(0)
+        trajectory = [obs]
+        for _ in range(5):
+            trajectory.append(env.step(rng.uniform(-1, 1, 7))[0])
+        runs.append(np.array(trajectory))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(env.reset(seed=12)[0], runs[0][0])
+
+
+def _starts(env, seeds=range(50)):
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        yield {name: obs[sl] for name, sl in env.feature_slices.items()}
+
+
+def test_reset_ranges_reaching(envs):
+    for f in _starts(envs("hpc_drake/Reaching-v0")):
+        for p in (f["ee_position"], f["reach_target_position"]):
+            assert np.all(p >= reaching.WORKSPACE_LOW - 1e-3) and np.all(p <= reaching.WORKSPACE_HIGH + 1e-3)
+        assert np.linalg.norm(f["ee_position"] - f["reach_target_position"]) >= reaching.MIN_SEPARATION - 1e-3
+
+
+def test_reset_ranges_grasping(envs):
+    for f in _starts(envs("hpc_drake/Grasping-v0")):
+        box = f["object_position"]
+        assert scene.BOX_SPAWN_LOW[0] <= box[0] <= scene.BOX_SPAWN_HIGH[0]
+        assert scene.BOX_SPAWN_LOW[1] <= box[1] <= scene.BOX_SPAWN_HIGH[1]
+        assert abs(box[2] - scene.BOX_REST_Z) < 1e-3
+        distance = np.linalg.norm(f["ee_position"] - grasp_ee_position(box))
+        assert distance <= grasping.START_RADIUS_HIGH + 1e-3
+        assert f["finger_angle"][0] < 0.05 and f["touch"][0] == 0.0
+
+
+def test_reset_ranges_releasing_and_placing_start_held(envs):
+    for env_id, low, high in (("hpc_drake/Releasing-v0", 0.0, 0.07),
+                              ("hpc_drake/Placing-v0", placing.START_RADIUS_LOW - 0.02,
+                               placing.START_RADIUS_HIGH + 0.02)):
+        env = envs(env_id)
+        for f in _starts(env, range(20)):
+            assert f["touch"][0] == 1.0, env_id  # the box is held after settling
+            d = f["destination"]
+            assert np.all(np.abs(d - scene.DESTINATION_CENTER) <= np.array(scene.DESTINATION_HALF_RANGE) + 1e-9)
+            assert low <= np.linalg.norm(f["object_position"] - d) <= high, env_id
+
+
+def test_sparse_reward_is_zero_until_success(envs):
+    env = envs("hpc_drake/Placing-v0")
+    env.reset(seed=0)
+    for _ in range(10):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(7))
+        assert reward == 0.0 and not info["is_success"]
+
+
+def test_dropping_the_box_terminates_releasing(envs):
+    env = envs("hpc_drake/Releasing-v0")
+    env.reset(seed=0)
+    # Carry the box away from the destination, then open the hand: it lands misplaced.
+    for _ in range(8):
+        *_, terminated, _, info = env.step(np.array([-1.0, -1.0, 0.5, 0, 0, 0, 0]))
+    for _ in range(40):
+        _, reward, terminated, truncated, info = env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+        if terminated:
+            break
+    assert terminated and reward == releasing.Task.failure_penalty
+    assert info["failure"] == "misplaced" and not info["is_success"]
+
+
+@pytest.mark.parametrize("bad", [np.zeros(6), np.array([np.nan] * 7), np.full(7, np.inf)])
+def test_bad_flat_actions_raise(envs, bad):
+    env = envs("hpc_drake/Grasping-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must"):
+        env.step(bad)
+
+
+def test_all_zero_weights_raise(envs):
+    env = envs("hpc_drake/Picking-v0", mode="meta", primitives="scripted")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="must not all be zero"):
+        env.step(np.zeros(2))
+
+
+def test_out_of_range_actions_are_clipped(envs):
+    env = envs("hpc_drake/Reaching-v0")
+    env.reset(seed=5)
+    a = env.step(np.full(6, 5.0))[0]
+    env.reset(seed=5)
+    b = env.step(np.ones(6))[0]
+    np.testing.assert_array_equal(a, b)
+
+
+def test_non_finite_state_truncates_with_sim_error(envs):
+    env = envs("hpc_drake/Grasping-v0")
+    env.reset(seed=0)
+    q = env._plant_context.get_mutable_discrete_state_vector()
+    values = q.CopyToVector()
+    values[0] = np.nan
+    q.SetFromVector(values)
+    obs, reward, terminated, truncated, info = env.step(np.zeros(7))
+    assert truncated and not terminated and "sim_error" in info
+    assert np.all(np.isfinite(obs))
+
+
+def test_meta_info_carries_weights_and_composed_gaussian(envs):
+    env = envs("hpc_drake/PickAndPlace-v0", mode="meta", primitives="scripted")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.6, 0.2]))
+    np.testing.assert_allclose(info["weights"], [0.75, 0.25])
+    assert info["action_mean"].shape == (7,) and np.all(info["action_std"] > 0)
+    for child in ("picking", "placing"):
+        np.testing.assert_allclose(info[f"{child}_weights"].sum(), 1.0)
+
+
+def test_render_rgb_array():
+    env = gym.make("hpc_drake/Reaching-v0", render_mode="rgb_array").unwrapped
+    env.reset(seed=0)
+    image = env.render()
+    assert image.shape == (240, 320, 3) and image.dtype == np.uint8 and image.std() > 0
