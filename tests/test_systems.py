@@ -10,6 +10,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink, ZeroOrderHold
 
+from hpc_drake.robot.grasp import GRASP_POINT_IN_EE
 from hpc_drake import checkpoints
 from hpc_drake.checkpoints import CheckpointError, save_policy
 from hpc_drake.composition import compose
@@ -495,7 +496,7 @@ def test_fully_scripted_pick_and_place_succeeds_in_an_ideal_kinematic_world():
     level3 = []
     contact = scripted.robot_grasp.FINGER_CONTACT_ANGLE
     for step in range(400):
-        in_hand = p + R @ scripted.GRASP_POINT_IN_EE  # where a held box's centre would be
+        in_hand = p + R @ GRASP_POINT_IN_EE  # where a held box's centre would be
         near = np.linalg.norm(box - in_hand) < 0.02
         if near or held:
             finger = min(finger, contact)  # the box blocks the fingers
@@ -514,7 +515,7 @@ def test_fully_scripted_pick_and_place_succeeds_in_an_ideal_kinematic_world():
             R = RotationMatrix(AngleAxis(angle, a[3:6] / np.linalg.norm(a[3:6]))).matrix() @ R
         finger = float(np.clip(finger + a[6] / 10.0, 0.0, 2.0))
         if held and finger >= contact - 0.01:
-            box = p + R @ scripted.GRASP_POINT_IN_EE
+            box = p + R @ GRASP_POINT_IN_EE
         else:
             held = False
             box = np.array([box[0], box[1], rest_z])  # falls onto the table

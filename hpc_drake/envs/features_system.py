@@ -69,11 +69,12 @@ class TaskFeatures(LeafSystem):
         box_p, _ = wc.box_pose(pc)
         destination = wc.destination(pc)
         target = context.get_numeric_parameter(self._target_index).get_value()
-        reach_p, reach_R = self._task.reach_target(box_p, destination, target[:3],
+        touch = bodies_touch(self._contact_port.Eval(context), wc.box_body.index(),
+                             wc.hand_bodies)
+        reach_p, reach_R = self._task.reach_target(box_p, destination, touch, target[:3],
                                                    target[3:].reshape(3, 3))
         output.set_value(Snapshot(
-            touch=bodies_touch(self._contact_port.Eval(context), wc.box_body.index(),
-                               wc.hand_bodies),
+            touch=touch,
             ee_position=ee_p, ee_rotation=ee_R, finger_angle=wc.finger_angle(pc),
             object_position=box_p, object_velocity=wc.box_velocity(pc)[3:],
             destination=destination,

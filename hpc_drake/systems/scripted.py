@@ -29,12 +29,13 @@ import numpy as np
 
 from hpc_drake.robot import grasp as robot_grasp
 from hpc_drake.robot import scene
+from hpc_drake.tasks.base import LIFTED_CLEARANCE, R_DOWN, grasp_ee_position
 from hpc_drake.tasks.spec import get_task
 
 # --- shared -------------------------------------------------------------------------------
 SCRIPTED_STD = 0.3  # pre-tanh std of every scripted primitive's Gaussian (all dims)
-POSITION_GAIN = 25.0 * 3.0  # pre-tanh action per metre of error: half the error per step
-ORIENTATION_GAIN = 5.0 * 3.0  # pre-tanh action per radian of error: half the error per step
+POSITION_GAIN = 25.0 * 1.5  # pre-tanh action per metre: 1.5x the error per step, since the OSC covers only part of an increment within one step
+ORIENTATION_GAIN = 5.0 * 1.5  # pre-tanh action per radian, likewise
 TOOL_AXIS_DOWN = np.array([0.0, 0.0, -1.0])  # target direction of the EE z axis (world)
 TOUCH_THRESHOLD = 0.5  # touch feature above this = the hand touches the object
 GRIPPER_ACTION = 2.0  # pre-tanh gripper magnitude: tanh(2) = 0.96 -> ~0.1 rad per step
@@ -44,8 +45,6 @@ GRIPPER_ACTION = 2.0  # pre-tanh gripper magnitude: tanh(2) = 0.96 -> ~0.1 rad p
 # box centre sits at GRASP_POINT_IN_EE in the EE frame when held, and the fingers touch it at
 # FINGER_CONTACT_ANGLE. The EE goes to object - R_DOWN @ GRASP_POINT_IN_EE, as the tasks'
 # grasp_ee_position (hpc_drake.tasks.base) computes it.
-R_DOWN = np.diag([1.0, -1.0, -1.0])  # EE pointing down, EE x = world x (the ready pose)
-GRASP_POINT_IN_EE = np.asarray(robot_grasp.GRASP_POINT_IN_EE, dtype=float)
 APPROACH_HEIGHT = 0.10  # m, hover height of the EE above the grasp pose before descending
 DESCEND_XY_TOLERANCE = 0.02  # m, descend only when the EE is this close above the grasp pose
 GRASP_TOLERANCE = 0.015  # m, close the fingers when the EE is this close to the grasp pose
@@ -63,14 +62,9 @@ PICK_SWITCH_DISTANCE = 0.15  # m, EE-to-grasp-pose distance below which grasping
 PLACE_SWITCH_XY = 0.05  # m, object-to-destination xy distance below which releasing takes over
 BLEND_WIDTH = 0.01  # m, width of the logistic blend between two level-1 primitives
 OBJECT_REST_Z = scene.BOX_REST_Z  # m, height of the box centre resting on the table
-# the box counts as lifted this far above its rest height: the same rule as the tasks'
-# is_lifted, which switches pick_and_place's reach target from pre-grasp to place
-LIFTED_CLEARANCE = 0.03  # m (hpc_drake.tasks.base.LIFTED_CLEARANCE)
+# the box counts as lifted (touched, this far above its rest height) by the tasks' own rule,
+# which also switches pick_and_place's reach target from pre-grasp to place
 
-
-def grasp_ee_position(object_position: np.ndarray) -> np.ndarray:
-    """Where the EE point goes (pointing down) for the object to sit in the grasp."""
-    return object_position - R_DOWN @ GRASP_POINT_IN_EE
 
 
 # --- rotation helpers (batched over leading dims) ------------------------------------------

@@ -13,7 +13,9 @@ from hpc_drake.tasks.spec import TaskSpec
 
 # The end effector pointing down at the table: ee z = -world z, ee x = world x.
 R_DOWN = np.diag([1.0, -1.0, -1.0])
-LIFTED_CLEARANCE = 0.03  # m above its resting height: the box counts as lifted
+# The box counts as lifted when it is touched and this far above its resting height (below
+# the 3 cm at which placing holds it over the destination, so carrying it stays "lifted")
+LIFTED_CLEARANCE = 0.015  # m
 
 
 def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
@@ -49,9 +51,9 @@ def grasp_ee_position(object_position, ee_rotation=R_DOWN) -> np.ndarray:
     return np.asarray(object_position) - ee_rotation @ GRASP_POINT_IN_EE
 
 
-def is_lifted(object_position) -> bool:
-    """The box is clearly off the table (used by the reach-target rules)."""
-    return bool(object_position[2] > scene.BOX_REST_Z + LIFTED_CLEARANCE)
+def is_lifted(object_position, touch) -> bool:
+    """The box is in the hand and off the table (the pick of pick-and-place; its reach rule)."""
+    return bool(touch and object_position[2] > scene.BOX_REST_Z + LIFTED_CLEARANCE)
 
 
 def sample_box_xy(rng: np.random.Generator) -> np.ndarray:
@@ -116,7 +118,7 @@ class Task:
         self.start = snapshot
 
     # --- the reaching target the task shows its primitives (rule-based in compounds) ------
-    def reach_target(self, object_position, destination, fixed_position, fixed_rotation):
+    def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
         """(p_r, R_r) shown as reach_target_* features; a pure function of the world, so the
         Drake feature system and the env compute it the same way. Reaching: the sampled target."""
         return fixed_position, fixed_rotation

@@ -1,5 +1,8 @@
 """Pick-and-place (level 3, picking + placing): sparse, +20 on the pick, +180 on the place.
 
+The pick is the box in the hand and off the table (base.is_lifted), not picking's 7 cm lift:
+placing carries the box low, 3 cm above the table.
+
 The reaching target follows the stage: the pre-grasp pose until the box is lifted, then the
 placing pose above the destination.
 """
@@ -9,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from hpc_drake.robot import scene
-from hpc_drake.tasks import grasping
 from hpc_drake.tasks.base import (R_DOWN, EpisodeStart, StepOutcome, Task, is_lifted,
                                   random_rotation_near, sample_box_xy, sample_destination)
 from hpc_drake.tasks.picking import pregrasp_target
@@ -34,8 +36,8 @@ class PickAndPlaceTask(Task):
                             box_position=np.array([*sample_box_xy(rng), scene.BOX_REST_Z]),
                             destination=sample_destination(rng))
 
-    def reach_target(self, object_position, destination, fixed_position, fixed_rotation):
-        if is_lifted(object_position):
+    def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
+        if is_lifted(object_position, touch):
             return place_target(destination)
         return pregrasp_target(object_position)
 
@@ -47,7 +49,7 @@ class PickAndPlaceTask(Task):
         lift = self.lift_height(snap)
         info = {"picked": self.picked, "lift": lift}
         reward = 0.0
-        if not self.picked and lift >= grasping.SUCCESS_LIFT and snap.touch:
+        if not self.picked and is_lifted(snap.object_position, snap.touch):
             self.picked = info["picked"] = True
             reward = PICK_REWARD
         if self.picked and placed(snap):

@@ -33,5 +33,5 @@ class PlacingTask(ReleasingTask):
                              z_min=destination[2] + START_MIN_HEIGHT)
         return self.held_start(box, destination, rng, MAX_TILT)
 
-    def reach_target(self, object_position, destination, fixed_position, fixed_rotation):
+    def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
         return place_target(destination)
