@@ -1,45 +1,197 @@
-"""`hpc-drake demo`: for now, the scripted pick in the station, recorded for meshcat.
+"""`hpc-drake demo`: the pick-and-place hierarchy (level 3 over 2 over 1) on seeded episodes.
 
-Writes under --out (default runs/demo): the rendered station diagram (SVG, PNG) and
-pick.html, a self-contained meshcat recording that replays offline in a browser.
-Later this becomes the trained-hierarchy demo.
+Policies (--primitives, hpc_drake.hierarchy.resolve_policies): "auto" (default) takes the
+shipped checkpoints of training/checkpoints/<task>/ where they exist and the scripted policies
+elsewhere; "scripted" and "shipped" force one or the other. The env runs in meta mode: its
+controller holds levels 2 and 1, and its action, the level-3 weights, comes from the level-3
+meta-policy. Episodes are deterministic (the composed Gaussian's mean); episode k has seed
+SEED + k. Writes under --out (default runs/demo):
+
+    success.md, success.json   per-episode success, return, length; totals; the policies used
+    weights.png                the first episode's weights against time (the paper's figure 4)
+    episode.html               a meshcat replay of that episode (self-contained, offline)
+    hierarchy.svg, .png        the controller Diagram of the hierarchy, nested levels shown
 """
 
 from __future__ import annotations
 
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+import numpy as np
+
+TASK, ENV_ID = "pick_and_place", "hpc_drake/PickAndPlace-v0"
+# The controller rendering: depth 2 opens the level-2 controllers (sievers, primitives,
+# composer, meta-policy) inside the level-3 one; the full depth is the same here.
+HIERARCHY_MAX_DEPTH = 2
+# (info key, title, names of the weighed skills): level 2 on top, level 1 below
+WEIGHT_PANELS = (
+    ("weights", "level 3: pick_and_place", ("picking", "placing")),
+    ("picking_weights", "level 2: picking", ("reaching", "grasping")),
+    ("placing_weights", "level 2: placing", ("reaching", "releasing")),
+)
+
+
+@dataclass
+class Episode:
+    episode: int
+    seed: int
+    success: bool
+    episode_return: float
+    length: int  # policy steps
+    duration: float  # simulated s
+    picked: bool
+    outcome: str  # "placed", "drop", "time limit", "sim error: ..."
+    weights: dict = field(default_factory=dict, repr=False)  # info key -> (length, 2), recorded episode only
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--out", default="runs/demo", help="output directory (default: runs/demo)")
-    parser.add_argument("--box-y", type=float, default=0.0, help="box spawn y (m, in [-0.1, 0.1])")
+    parser.add_argument("--episodes", type=int, default=5, help="deterministic episodes (default 5)")
+    parser.add_argument("--seed", type=int, default=0, help="episode k resets with seed SEED + k (default 0)")
+    parser.add_argument("--primitives", choices=("auto", "scripted", "shipped"), default="auto",
+                        help="policies: shipped checkpoints where they exist, else scripted (auto, default); "
+                             "scripted everywhere; shipped everywhere (fails if one is missing)")
 
 
 def run(args) -> int:
-    import numpy as np
-    from pydrake.geometry import StartMeshcat
-    from pydrake.systems.analysis import Simulator
+    import gymnasium
 
-    from hpc_drake.control.station import build_station
-    from hpc_drake.diagrams import render
-    from hpc_drake.robot import scene
-    from hpc_drake.robot.scripted_pick import run_scripted_pick
+    import hpc_drake  # noqa: F401  (registers the envs)
+    from hpc_drake.checkpoints import CheckpointError
+    from hpc_drake.hierarchy import resolve_policies
 
+    if args.episodes < 1:
+        print(f"hpc-drake demo: error: --episodes must be >= 1, got {args.episodes}", file=sys.stderr)
+        return 2
+    try:
+        policies = resolve_policies(args.primitives, TASK)
+    except CheckpointError as error:
+        print(f"hpc-drake demo: error: {error}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    print(f"policies ({args.primitives}):\n{policies.describe()}\n")
+    started = time.perf_counter()
+
+    def make_env(**kwargs):
+        return gymnasium.make(ENV_ID, mode="meta", primitives=policies.primitives, deterministic=True, **kwargs)
+
+    # Only the plotted episode is recorded: a visualizer in the diagram costs time every step.
+    from pydrake.geometry import StartMeshcat
+
     meshcat = StartMeshcat()
-    diagram, station = build_station(meshcat=meshcat)
-    for path in render(diagram, out, "station"):
-        print(f"diagram: {path}")
-    simulator = Simulator(diagram)
-    diagram.GetInputPort("action").FixValue(simulator.get_mutable_context(), np.zeros(7))
-    station.visualizer.StartRecording()
-    result = run_scripted_pick(simulator, diagram, station, box_xy=(scene.BOX_DEFAULT_XY[0], args.box_y))
-    station.visualizer.StopRecording()
-    station.visualizer.PublishRecording()
-    html = out / "pick.html"
+    env = make_env(meshcat=meshcat)
+    visualizer = env.unwrapped.visualizer
+    visualizer.StartRecording(False)  # record only; no live updates
+    episodes = [run_episode(env, policies.meta_policy_fn, 0, args.seed, keep_weights=True)]
+    visualizer.StopRecording()
+    visualizer.PublishRecording()
+    html = out / "episode.html"
     html.write_text(meshcat.StaticHtml())
-    print(f"recording: {html} (open in a browser; works offline)")
-    print(f"scripted pick: lifted={result.lifted}, box rose {100 * result.max_height:.1f} cm, "
-          f"held {result.hold_duration:.1f} s, {result.times[-1]:.1f} s simulated")
-    return 0 if result.lifted else 1
+    env.close()
+    if args.episodes > 1:
+        env = make_env()
+        episodes += [run_episode(env, policies.meta_policy_fn, k, args.seed + k) for k in range(1, args.episodes)]
+        env.close()
+    elapsed = time.perf_counter() - started
+
+    files = {"success": out / "success.md", "success_json": out / "success.json", "weights": out / "weights.png",
+             "episode": html}
+    plot_weights(episodes[0], files["weights"])
+    from hpc_drake.diagrams import render
+    from hpc_drake.systems import build_compound_controller
+
+    controller = build_compound_controller(TASK, primitives=policies.primitives, meta_policy=policies.meta_policy)
+    files["hierarchy_svg"], files["hierarchy_png"] = render(controller, out, "hierarchy", max_depth=HIERARCHY_MAX_DEPTH)
+
+    summary = summarize(episodes)
+    table = episode_table(episodes, summary)
+    files["success"].write_text(
+        f"# hpc-drake demo: {TASK}, level 3 over level 2 over level 1\n\n"
+        f"{len(episodes)} deterministic episodes, seeds {args.seed}..{args.seed + len(episodes) - 1}, "
+        f"policies: {args.primitives}.\n\n## Policies\n\n{policies.describe()}\n\n## Episodes\n\n{table}\n\n"
+        f"The weights plot and the meshcat replay show episode 0 (seed {args.seed}).\n")
+    files["success_json"].write_text(json.dumps({
+        "task": TASK, "env_id": ENV_ID, "mode": args.primitives, "seed": args.seed, **summary,
+        "episodes": [{k: v for k, v in asdict(e).items() if k != "weights"} for e in episodes],
+        "policies": policies.as_dict(), "recorded_episode": 0, "wall_time_s": round(elapsed, 2),
+    }, indent=2) + "\n")
+
+    print(table)
+    print(f"\n{len(episodes)} episodes in {elapsed:.1f} s wall time")
+    for label, path in (("success table", files["success"]), ("success JSON", files["success_json"]),
+                        ("weights plot", files["weights"]), ("meshcat replay (open in a browser, offline)", html),
+                        ("hierarchy diagram", files["hierarchy_svg"]), ("hierarchy diagram", files["hierarchy_png"])):
+        print(f"{label}: {path}")
+    return 0
+
+
+def run_episode(env, meta_policy_fn, index: int, seed: int, keep_weights: bool = False) -> Episode:
+    """One deterministic episode; the env action = the top meta-policy's weights."""
+    obs, info = env.reset(seed=seed)
+    total, steps, done = 0.0, 0, False
+    weights = {key: [] for key, _, _ in WEIGHT_PANELS}
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(meta_policy_fn(obs).astype(np.float32))
+        total, steps, done = total + float(reward), steps + 1, terminated or truncated
+        for key in weights:
+            weights[key].append(info[key])
+    if info.get("sim_error"):
+        outcome = f"sim error: {info['sim_error']}"
+    elif info["is_success"]:
+        outcome = "placed"
+    else:
+        outcome = info.get("failure") or ("time limit" if truncated else "ended")
+    period = env.unwrapped.station.policy_period
+    return Episode(index, seed, bool(info["is_success"]), round(total, 4), steps, round(steps * period, 3),
+                   bool(info.get("picked", False)), outcome,
+                   {k: np.array(v) for k, v in weights.items()} if keep_weights else {})
+
+
+def summarize(episodes: list[Episode]) -> dict:
+    return {
+        "successes": sum(e.success for e in episodes),
+        "success_rate": float(np.mean([e.success for e in episodes])),
+        "mean_return": float(np.mean([e.episode_return for e in episodes])),
+        "mean_length": float(np.mean([e.length for e in episodes])),
+    }
+
+
+def episode_table(episodes: list[Episode], summary: dict) -> str:
+    rows = ["| episode | seed | success | return | steps | time (s) | picked | outcome |",
+            "|---|---|---|---|---|---|---|---|"]
+    rows += [f"| {e.episode} | {e.seed} | {'yes' if e.success else 'no'} | {e.episode_return:.1f} | {e.length} | "
+             f"{e.duration:.2f} | {'yes' if e.picked else 'no'} | {e.outcome} |" for e in episodes]
+    rows.append(f"| **total** | | **{summary['successes']}/{len(episodes)}** | {summary['mean_return']:.1f} (mean) | "
+                f"{summary['mean_length']:.1f} (mean) | | | |")
+    return "\n".join(rows)
+
+
+def plot_weights(episode: Episode, path, period: float = 0.05) -> None:
+    """Level-2 weights (picking vs placing) on top, level-1 weights below, against time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(WEIGHT_PANELS), 1, sharex=True, figsize=(7, 6.5))
+    for ax, (key, title, names) in zip(axes, WEIGHT_PANELS):
+        w = episode.weights[key]
+        t = np.arange(len(w) + 1) * period  # step k's weights hold over [k, k + 1) * period
+        for i, name in enumerate(names):
+            ax.stairs(w[:, i], t, label=name, linewidth=1.8, baseline=None)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_ylabel("weight")
+        ax.set_title(title, fontsize=10, loc="left")
+        ax.legend(loc="center right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(f"pick_and_place episode {episode.episode} (seed {episode.seed}): "
+                 f"{'placed' if episode.success else episode.outcome}", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -3,8 +3,10 @@
 A small registry maps a name to a function that builds a Diagram; others add theirs with
 
     from hpc_drake.diagrams import register
-    @register("picking_controller")
+    @register("picking_controller", max_depth=2)
     def _build(): return build_compound_controller("picking", primitives="scripted")
+
+max_depth: how many levels of nested Diagrams are drawn open (None: all).
 """
 
 from __future__ import annotations
@@ -13,14 +15,16 @@ from pathlib import Path
 from typing import Callable
 
 DIAGRAMS: dict[str, Callable[[], object]] = {}
+MAX_DEPTHS: dict[str, int | None] = {}  # name -> max_depth for render
 
 
-def register(name: str):
-    """Decorator: add a zero-argument Diagram builder under `name`."""
+def register(name: str, max_depth: int | None = None):
+    """Decorator: add a zero-argument Diagram builder under `name`, rendered to `max_depth`."""
     def wrap(build: Callable[[], object]):
         if name in DIAGRAMS:
             raise ValueError(f"diagram {name!r} is already registered")
         DIAGRAMS[name] = build
+        MAX_DEPTHS[name] = max_depth
         return build
     return wrap
 
@@ -80,7 +84,7 @@ def run(args) -> int:
     if unknown:
         raise SystemExit(f"unknown diagram(s) {unknown}; known: {sorted(DIAGRAMS)}")
     for name in names:
-        for path in render(DIAGRAMS[name](), args.out, name):
+        for path in render(DIAGRAMS[name](), args.out, name, max_depth=MAX_DEPTHS.get(name)):
             print(f"wrote {path}")
     return 0
 

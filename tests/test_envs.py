@@ -194,3 +194,38 @@ def test_render_rgb_array():
     env.reset(seed=0)
     image = env.render()
     assert image.shape == (240, 320, 3) and image.dtype == np.uint8 and image.std() > 0
+
+
+def _run_scripted(env, act, seeds):
+    """Successes of `act(obs) -> action` over one episode per seed."""
+    successes = 0
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        terminated = truncated = False
+        while not (terminated or truncated):
+            obs, _, terminated, truncated, info = env.step(act(obs))
+        successes += info["is_success"]
+    return successes
+
+
+@pytest.mark.parametrize("task", ["reaching", "grasping", "releasing"])
+def test_scripted_primitives_solve_their_own_tasks(envs, task):
+    from hpc_drake.envs import TASK_ENV_IDS
+    from hpc_drake.systems.scripted import scripted_primitive
+
+    policy = scripted_primitive(task)
+    successes = _run_scripted(envs(TASK_ENV_IDS[task]), lambda obs: np.tanh(policy(obs)[0]),
+                              range(100, 110))
+    assert successes >= 8, f"scripted {task}: {successes}/10"
+
+
+@pytest.mark.parametrize("task", ["picking", "placing"])
+def test_scripted_composition_solves_level_two_in_meta_mode(envs, task):
+    """Hand-set weights (the scripted meta-policy's rule) over scripted primitives."""
+    from hpc_drake.envs import TASK_ENV_IDS
+    from hpc_drake.systems.scripted import scripted_meta_policy
+
+    meta = scripted_meta_policy(task)
+    env = envs(TASK_ENV_IDS[task], mode="meta", primitives="scripted", deterministic=True)
+    successes = _run_scripted(env, lambda obs: np.asarray(meta(obs)), range(100, 110))
+    assert successes >= 8, f"scripted {task} composition: {successes}/10"

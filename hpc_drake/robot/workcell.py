@@ -166,7 +166,7 @@ class Workcell:
 
 
 # The gripper command that squeezes a held box: past the contact angle, so the finger PD
-# saturates at its (low) effort limit and the grip force does not depend on small errors.
+# squeezes in proportion to how far it is past contact (a soft spring, see models/jaco2).
 HOLD_FINGER_COMMAND = min(FINGER_CONTACT_ANGLE + 0.3, scene.FINGER_RANGE[1])
 
 

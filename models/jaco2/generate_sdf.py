@@ -57,11 +57,14 @@ FINGER_DISTAL_LENGTH = 0.040  # ours: the distal segment, from the knuckle
 FINGER_DISTAL_BEND = 0.6  # rad, ours: the distal segment is bent inward (towards closing)
 FINGER_RADIUS = 0.006  # ours: capsule radius of both segments
 FINGER_MASS = 0.010  # facts: about 10 g
-# Finger PD (plant-side, solved implicitly by SAP). The effort limit caps the squeeze:
-# 0.25 N m over the ~6 cm lever is ~4 N per finger, ~20x what friction needs for 17 g.
-FINGER_KP, FINGER_KD, FINGER_EFFORT = 2.0, 0.02, 0.25
-# The thumb (finger_1) faces the pair (fingers 2, 3) alone: twice their effort limit balances
-# the squeeze, so a held box stays centred instead of being pushed onto the thumb side.
+# Finger PD (plant-side, solved implicitly by SAP). A soft spring, never saturated (the
+# effort limit is above kp * the 2 rad range): the squeeze grows with how far the command
+# is past the contact angle, and a box that shifts meets a restoring force. (A saturated,
+# force-limited PD had no restoring force: the box crept towards the pair and squirted out.)
+# Command contact + 1 rad: 0.2 N m, ~3 N per finger at the tip, ~15x what friction needs.
+FINGER_KP, FINGER_KD, FINGER_EFFORT = 0.2, 0.01, 1.0
+# The thumb (finger_1) faces the pair (fingers 2, 3) alone: twice their gains balance the
+# squeeze, so a held box stays centred instead of being pushed onto the thumb side.
 FINGER_EFFORT_SCALE = {"finger_1": 2.0, "finger_2": 1.0, "finger_3": 1.0}
 FINGER_FRICTION = 1.0
 HAND_FRICTION = 0.8

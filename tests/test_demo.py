@@ -1,0 +1,125 @@
+"""The demo (hpc-drake demo), the policy resolution it shares (hpc_drake.hierarchy), diagrams.
+
+(That the scripted level-3 controller's weights sum to 1 at every level is in test_systems.)
+"""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from hpc_drake import checkpoints, demo
+from hpc_drake.checkpoints import CheckpointError, save_policy
+from hpc_drake.hierarchy import resolve_policies
+from hpc_drake.rl.networks import GaussianActor, WeightActor
+from hpc_drake.systems import CompoundSpec, build_compound_controller
+from hpc_drake.systems.compound import neutral_observation
+from hpc_drake.tasks.spec import get_task
+
+
+def _save(root, task, seed=0):
+    """A small random checkpoint for `task` (primitive or meta-policy) under root/task."""
+    torch.manual_seed(seed)
+    spec = get_task(task)
+    if spec.is_compound:
+        module, kind, names = WeightActor(spec.observation_dim, len(spec.children), (8,)), "meta_policy", spec.children
+    else:
+        module, kind, names = GaussianActor(spec.observation_dim, spec.action_dim, (8,)), "primitive", spec.action_names
+    save_policy(root / task, module, kind=kind, task=task, feature_names=spec.features, action_names=names,
+                hidden_sizes=(8,), training_steps=123, seed=seed, evaluation={"success_rate": 0.5})
+    return module
+
+
+def test_auto_uses_the_checkpoints_that_exist_and_scripted_policies_elsewhere(tmp_path):
+    _save(tmp_path, "reaching")
+    top = _save(tmp_path, "pick_and_place")
+    policies = resolve_policies("auto", checkpoint_root=tmp_path)
+    assert list(policies.sources) == ["pick_and_place", "picking", "placing", "reaching", "grasping", "releasing"]
+    assert {t for t, s in policies.sources.items() if s.shipped} == {"pick_and_place", "reaching"}
+    assert policies.sources["reaching"].detail == "123 steps, success 0.50"
+    # the same reaching checkpoint under both level-2 skills; scripted meta-policies for them
+    assert policies.primitives == {
+        "picking": CompoundSpec({"reaching": tmp_path / "reaching", "grasping": "scripted"}, "scripted"),
+        "placing": CompoundSpec({"reaching": tmp_path / "reaching", "releasing": "scripted"}, "scripted"),
+    }
+    assert policies.meta_policy == tmp_path / "pick_and_place"
+    obs = neutral_observation("pick_and_place")
+    with torch.no_grad():
+        expected = top(torch.tensor(obs, dtype=torch.float32)[None])[0].double().numpy()
+    np.testing.assert_allclose(policies.meta_policy_fn(obs), expected, rtol=1e-6)
+    assert "| reaching | 1 | primitive | shipped " in policies.describe()
+    assert "| grasping | 1 | primitive | scripted |" in policies.describe()
+    # the forms are what build_compound_controller takes
+    controller = build_compound_controller("pick_and_place", primitives=policies.primitives,
+                                           meta_policy=policies.meta_policy, policy_period=None)
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("observation").FixValue(context, obs)
+    np.testing.assert_allclose(controller.GetOutputPort("weights").Eval(context), expected, rtol=1e-6)
+
+
+def test_scripted_and_shipped_modes_and_bad_input(tmp_path):
+    _save(tmp_path, "reaching")
+    scripted = resolve_policies("scripted", checkpoint_root=tmp_path)
+    assert not any(s.shipped for s in scripted.sources.values()) and scripted.meta_policy == "scripted"
+    weights = scripted.meta_policy_fn(neutral_observation("pick_and_place"))
+    assert weights.shape == (2,) and weights.sum() == pytest.approx(1.0)
+    with pytest.raises(CheckpointError, match=r"pick_and_place/policy.json does not exist"):
+        resolve_policies("shipped", checkpoint_root=tmp_path)
+    with pytest.raises(ValueError, match="mode must be one of"):
+        resolve_policies("trained")
+    level_one = resolve_policies("auto", task="reaching", checkpoint_root=tmp_path)
+    assert level_one.primitives == tmp_path / "reaching" and level_one.meta_policy_fn is None
+    # a checkpoint that is there but broken is an error, never silently replaced by a script
+    (tmp_path / "grasping").mkdir()
+    (tmp_path / "grasping" / "policy.json").write_text("{not json")
+    with pytest.raises(CheckpointError, match="grasping/policy.json: corrupt JSON"):
+        resolve_policies("auto", checkpoint_root=tmp_path)
+
+
+def test_demo_writes_its_files_for_one_scripted_episode(tmp_path):
+    out = tmp_path / "demo"
+    args = argparse.Namespace(out=str(out), episodes=1, seed=0, primitives="scripted")
+    assert demo.run(args) == 0
+    for name in ("success.md", "success.json", "weights.png", "episode.html", "hierarchy.svg", "hierarchy.png"):
+        assert (out / name).stat().st_size > 0, name
+    result = json.loads((out / "success.json").read_text())
+    [episode] = result["episodes"]
+    assert episode["seed"] == 0 and result["mode"] == "scripted"
+    assert episode["success"] and result["successes"] == 1  # the scripted hierarchy places the box
+    assert result["policies"]["reaching"]["source"] == "scripted"
+    table = (out / "success.md").read_text()
+    assert f"| 0 | 0 | yes | {episode['episode_return']:.1f} | {episode['length']} |" in table
+    assert "set_animation" in (out / "episode.html").read_text()  # the recording is in the page
+    assert "pick_and_place_controller" in (out / "hierarchy.svg").read_text()
+
+
+def test_demo_without_checkpoints_in_shipped_mode_fails_with_the_path(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(checkpoints, "DEFAULT_CHECKPOINT_ROOT", tmp_path / "none")
+    args = argparse.Namespace(out=str(tmp_path / "demo"), episodes=1, seed=0, primitives="shipped")
+    assert demo.run(args) == 2
+    assert "none/pick_and_place/policy.json does not exist" in capsys.readouterr().err
+    assert demo.run(argparse.Namespace(out=str(tmp_path), episodes=0, seed=0, primitives="scripted")) == 2
+
+
+def test_three_levels_are_nested_diagrams():
+    controller = build_compound_controller("pick_and_place", primitives="scripted")
+    inner = {s.get_name(): s for s in controller.GetSystems()}
+    picking = inner["picking_controller"]
+    assert hasattr(picking, "GetSystems")  # level 2 is a Diagram inside level 3 ...
+    leaves = {s.get_name() for s in picking.GetSystems()}
+    assert {"reaching_primitive", "grasping_primitive", "picking_meta_policy"} <= leaves  # ... over level 1
+    assert not any(hasattr(s, "GetSystems") for s in picking.GetSystems())
+
+
+def test_diagram_registry_has_the_controllers_and_envs(tmp_path):
+    from hpc_drake import diagrams
+
+    diagrams._load_plugins()
+    tasks = ("reaching", "grasping", "releasing", "picking", "placing", "pick_and_place")
+    assert {f"{t}_env" for t in tasks} | {"picking_controller", "placing_controller",
+                                          "pick_and_place_controller"} <= set(diagrams.DIAGRAMS)
+    assert diagrams.MAX_DEPTHS["pick_and_place_env"] == 1
+    svg, png = diagrams.render(diagrams.DIAGRAMS["placing_controller"](), tmp_path, "placing_controller")
+    assert "placing_composer" in svg.read_text() and png.stat().st_size > 0
