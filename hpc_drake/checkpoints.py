@@ -47,10 +47,9 @@ def default_checkpoint_dir(task: str) -> pathlib.Path:
 
 
 def _obs_dim(feature_names) -> int:
-    unknown = [f for f in feature_names if f not in FEATURE_SIZES]
-    if unknown:
-        raise CheckpointError(f"unknown feature names {unknown}; known: {sorted(FEATURE_SIZES)}")
-    return sum(FEATURE_SIZES[f] for f in feature_names)
+    """The observation size the names add up to: an Appendix B feature counts its size; any
+    other name (a non-project env's per-entry names, obs_0, obs_1, ...) counts one entry."""
+    return sum(FEATURE_SIZES.get(f, 1) for f in feature_names)
 
 
 def _out_dim(module) -> int:

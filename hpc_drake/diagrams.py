@@ -11,6 +11,7 @@ max_depth: how many levels of nested Diagrams are drawn open (None: all).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Callable
 
@@ -59,7 +60,7 @@ def render(diagram, out_dir, name: str, max_depth: int | None = None) -> list[Pa
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     dot = diagram.GetGraphvizString() if max_depth is None else diagram.GetGraphvizString(max_depth=max_depth)
-    graphs = pydot.graph_from_dot_data(dot)
+    graphs = pydot.graph_from_dot_data(stable_dot(dot))
     if not graphs:
         raise RuntimeError(f"pydot could not parse the Graphviz string of {name!r}")
     graph = graphs[0]
@@ -70,6 +71,26 @@ def render(diagram, out_dir, name: str, max_depth: int | None = None) -> list[Pa
     except FileNotFoundError as err:  # pydot raises this when `dot` is missing
         raise RuntimeError("Graphviz `dot` not found: install graphviz (apt-get install graphviz)") from err
     return paths
+
+
+_SYSTEM_ID = re.compile(r"(digraph _|clusters?|\bs)(\d+)")
+
+
+def stable_dot(dot: str) -> str:
+    """The same Graphviz text for the same Diagram in any process, so regenerated files only
+    change when the diagram does: Drake names nodes by global system ids (they depend on what
+    was built before) and lists edges in a pointer-hashed order. Ids are renumbered by first
+    appearance and each run of edge lines is sorted."""
+    ids: dict[str, str] = {}
+    dot = _SYSTEM_ID.sub(lambda m: m.group(1) + ids.setdefault(m.group(2), str(len(ids))), dot)
+    lines, edges = [], []
+    for line in dot.splitlines():
+        if " -> " in line:
+            edges.append(line)
+            continue
+        lines += sorted(edges) + [line]
+        edges = []
+    return "\n".join(lines + sorted(edges)) + "\n"
 
 
 def add_arguments(parser) -> None:

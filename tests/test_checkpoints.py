@@ -148,7 +148,7 @@ def test_weights_that_do_not_fit_the_json_raise(tmp_path):
         (dict(kind="critic"), "field 'kind' is 'critic'"),
         (dict(obs_dim=3), "field 'obs_dim' is 3"),
         (dict(out_dim=6), "field 'out_dim' is 6"),
-        (dict(feature_names=["touch", "colour"]), "field 'feature_names'"),
+        (dict(feature_names=["touch", "colour"]), "field 'obs_dim' is 14 but feature_names add up to 2"),
         (dict(seed="seven"), "field 'seed' should be a int"),
     ],
 )

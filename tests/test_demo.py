@@ -121,5 +121,9 @@ def test_diagram_registry_has_the_controllers_and_envs(tmp_path):
     assert {f"{t}_env" for t in tasks} | {"picking_controller", "placing_controller",
                                           "pick_and_place_controller"} <= set(diagrams.DIAGRAMS)
     assert diagrams.MAX_DEPTHS["pick_and_place_env"] == 1
-    svg, png = diagrams.render(diagrams.DIAGRAMS["placing_controller"](), tmp_path, "placing_controller")
+    svg, png = diagrams.render(diagrams.DIAGRAMS["placing_controller"](), tmp_path / "a", "placing_controller")
     assert "placing_composer" in svg.read_text() and png.stat().st_size > 0
+    # the same file whatever was built before (Drake's system ids are global counters)
+    diagrams.DIAGRAMS["picking_controller"]()
+    again, _ = diagrams.render(diagrams.DIAGRAMS["placing_controller"](), tmp_path / "b", "placing_controller")
+    assert again.read_text() == svg.read_text()

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from hpc_drake.rl.envutil import ActionMap, make_env, policy_fn
-from hpc_drake.rl.policy_io import load_any_policy
 
 HELD_OUT_SEEDS = 2**30  # evaluation seeds live below, training seeds at or above
 
@@ -68,7 +67,7 @@ def evaluate_checkpoint(directory, episodes: int = 100, seed: int = 0) -> dict:
 
     if not Path(directory).exists():
         raise checkpoints.CheckpointError(f"checkpoint directory {str(directory)!r} does not exist")
-    module, metadata = load_any_policy(directory)
+    module, metadata = checkpoints.load_policy(directory)
     module.eval()
     extra = _meta(metadata, "extra") or {}
     kind = _meta(metadata, "kind")

@@ -5,7 +5,7 @@ Run directory (out_dir):
     progress.csv               one row per training episode (logger.COLUMNS)
     evaluations.json           every periodic evaluation, and the best one
     train_state.pt             the latest resumable training checkpoint
-    best/, last/               exported policies (policy_io.export_policy)
+    best/, last/               exported policies (hpc_drake.checkpoints)
     tb/                        TensorBoard events, when tensorboard is installed
 
 Determinism and resume. Training episode e resets the env with a seed derived from
@@ -38,7 +38,7 @@ from hpc_drake.rl.envutil import ActionMap, box_dim, describe_env, make_env, pol
 from hpc_drake.rl.evaluate import HELD_OUT_SEEDS, evaluate_policy, write_json
 from hpc_drake.rl.logger import LOSS_COLUMNS, CSVLogger, Progress, TensorBoardLogger
 from hpc_drake.rl.meta_sac import MetaSAC
-from hpc_drake.rl.policy_io import export_policy
+from hpc_drake.checkpoints import save_policy
 from hpc_drake.rl.replay import ReplayBuffer
 from hpc_drake.rl.sac import SAC
 
@@ -251,7 +251,7 @@ class Trainer:
         return [e["success_rate"] if e["success_rate"] is not None else -math.inf, e["mean_return"]]
 
     def _export(self, directory: Path, evaluation: dict) -> None:
-        export_policy(
+        save_policy(
             directory,
             self.agent.policy_module(),
             kind=self.agent.kind,

@@ -1,0 +1,116 @@
+"""Ship a trained run: its policy, learning curve and held-out evaluation, under training/.
+
+    python -m hpc_drake.rl.publish RUN_DIR TASK [--which best|last] [--episodes 100]
+        [--seed 100000] [--root training]
+
+writes
+    training/checkpoints/TASK/   the policy (policy.pt + policy.json, evaluation filled in)
+    training/curves/TASK.csv     the run's progress.csv (one row per training episode)
+    training/curves/TASK.png     return and success rate against env steps
+    training/eval/TASK.json      the evaluation over EPISODES deterministic episodes
+The evaluation seeds SEED .. SEED + EPISODES - 1 are held out: training episodes reset with
+seeds >= 2**30 and the periodic evaluations during training with seeds 0 .. eval_episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from hpc_drake.checkpoints import update_evaluation
+from hpc_drake.rl.evaluate import evaluate_checkpoint, write_json
+
+DEFAULT_SEED = 100_000
+
+
+def copy_atomically(source: Path, destination: Path) -> None:
+    """Copy a file or directory to a temporary sibling, then rename it over `destination`."""
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=destination.parent, prefix=f".{destination.name}."))
+    staged = tmp / destination.name
+    if source.is_dir():
+        shutil.copytree(source, staged)
+    else:
+        shutil.copy2(source, staged)
+    old = None
+    if destination.exists():
+        old = tmp / "old"
+        os.replace(destination, old)
+    os.replace(staged, destination)
+    shutil.rmtree(tmp)
+
+
+def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> None:
+    """Return (moving average over `window` episodes) and success rate against env steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    with open(csv_path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{csv_path}: no training episodes logged")
+    steps = np.array([float(r["env_steps"]) for r in rows])
+    returns = np.array([float(r["episode_return"]) for r in rows])
+    success = np.array([float(r["success"] or 0) for r in rows])
+    kernel = np.ones(min(window, len(rows))) / min(window, len(rows))
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    ax1.plot(steps, returns, color="0.8", lw=0.8, label="episode")
+    ax1.plot(steps[len(kernel) - 1:], np.convolve(returns, kernel, "valid"), label=f"mean of {len(kernel)}")
+    ax1.set_ylabel("return")
+    ax1.legend(loc="lower right")
+    ax2.plot(steps[len(kernel) - 1:], np.convolve(success, kernel, "valid"))
+    ax2.set_ylabel("success rate (training)")
+    ax2.set_ylim(-0.05, 1.05)
+    ax2.set_xlabel("env steps")
+    fig.suptitle(title)
+    fig.tight_layout()
+    png_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = png_path.with_name(png_path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, png_path)
+
+
+def publish(run_dir, task: str, which: str = "best", episodes: int = 100,
+            seed: int = DEFAULT_SEED, root="training") -> dict:
+    run_dir, root = Path(run_dir), Path(root)
+    policy = run_dir / which
+    if not (policy / "policy.json").exists():
+        raise FileNotFoundError(f"{policy}: no exported policy (policy.json) in this run")
+    checkpoint = root / "checkpoints" / task
+    copy_atomically(policy, checkpoint)
+    result = evaluate_checkpoint(checkpoint, episodes=episodes, seed=seed)
+    result.update(run=str(run_dir), which=which, checkpoint=str(checkpoint))
+    write_json(root / "eval" / f"{task}.json", result)
+    update_evaluation(checkpoint, {k: result[k] for k in
+                                   ("episodes", "seed", "success_rate", "mean_return", "mean_length")})
+    copy_atomically(run_dir / "progress.csv", root / "curves" / f"{task}.csv")
+    plot_curve(root / "curves" / f"{task}.csv", root / "curves" / f"{task}.png", task)
+    return result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir")
+    parser.add_argument("task")
+    parser.add_argument("--which", choices=("best", "last"), default="best")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    parser.add_argument("--root", default="training")
+    args = parser.parse_args(argv)
+    result = publish(args.run_dir, args.task, args.which, args.episodes, args.seed, args.root)
+    print(f"{args.task}: success {result['success_rate']:.2f} over {result['episodes']} episodes "
+          f"(seeds {args.seed}..{args.seed + args.episodes - 1}), mean return {result['mean_return']:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
