@@ -116,6 +116,7 @@ class Task:
     def begin(self, snapshot: Snapshot) -> None:
         self.steps = 0
         self.start = snapshot
+        self.last_potential = self.potential(snapshot)
 
     # --- the reaching target the task shows its primitives (rule-based in compounds) ------
     def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
@@ -126,10 +127,19 @@ class Task:
     # --- one step -----------------------------------------------------------------------------
     def step(self, snapshot: Snapshot) -> StepOutcome:
         self.steps += 1
-        return self.evaluate(snapshot)
+        outcome = self.evaluate(snapshot)
+        if self.reward_shaping:  # potential-based (Ng et al. 1999): the success check is unchanged
+            now = self.potential(snapshot)
+            outcome.reward += now - self.last_potential
+            outcome.info["shaping"], self.last_potential = now - self.last_potential, now
+        return outcome
 
     def evaluate(self, snapshot: Snapshot) -> StepOutcome:
         raise NotImplementedError
+
+    def potential(self, snapshot: Snapshot) -> float:
+        """The shaping potential (higher = closer to success); 0 = no shaping for this task."""
+        return 0.0
 
     def success_reward(self) -> float:
         return self.success_bonus - self.step_cost * self.steps

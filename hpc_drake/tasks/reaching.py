@@ -23,6 +23,9 @@ DIST_SCALE, ANGLE_WEIGHT, ANGLE_SCALE = 5.0, 0.5, 2.0
 LOW_Z = scene.TABLE_TOP_Z + 0.05  # m: the ee below this is penalised (near the table)
 BASE_RADIUS = 0.15  # m: the ee closer than this to the base axis is penalised
 PENALTY = 1.0
+# Shaping (reward_shaping=True): potential -(SHAPING_DISTANCE d + SHAPING_ANGLE angle), so each
+# step also earns its progress towards the target
+SHAPING_DISTANCE, SHAPING_ANGLE = 20.0, 2.0
 
 
 def reach_errors(ee_position, ee_rotation, target_position, target_rotation):
@@ -54,6 +57,11 @@ class ReachingTask(Task):
             destination=sample_destination(rng),
             reach_target_position=target,
             reach_target_rotation=random_rotation_near(R_DOWN, MAX_TILT, rng))
+
+    def potential(self, snap) -> float:
+        distance, angle = reach_errors(snap.ee_position, snap.ee_rotation,
+                                       snap.reach_target_position, snap.reach_target_rotation)
+        return -(SHAPING_DISTANCE * distance + SHAPING_ANGLE * angle)
 
     def evaluate(self, snap):
         distance, angle = reach_errors(snap.ee_position, snap.ee_rotation,

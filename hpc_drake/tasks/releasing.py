@@ -67,10 +67,6 @@ class ReleasingTask(Task):
     def potential(self, snap) -> float:
         return -SHAPING_SCALE * float(np.linalg.norm(snap.object_position - snap.destination))
 
-    def begin(self, snapshot):
-        super().begin(snapshot)
-        self.last_potential = self.potential(snapshot)
-
     def evaluate(self, snap):
         info = {"destination_error": destination_xy_error(snap)}
         if placed(snap):
@@ -78,8 +74,4 @@ class ReleasingTask(Task):
         if misplaced(snap):
             info["failure"] = "misplaced"
             return StepOutcome(self.failure_penalty, True, False, info)
-        reward = 0.0
-        if self.reward_shaping:  # potential-based (gamma = 1): success check unchanged
-            now = self.potential(snap)
-            reward, self.last_potential = now - self.last_potential, now
-        return StepOutcome(reward, False, False, info)
+        return StepOutcome(0.0, False, False, info)

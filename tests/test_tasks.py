@@ -1,0 +1,137 @@
+"""The tasks' rewards, success checks and shaping on hand-made snapshots (no simulation)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hpc_drake.robot import scene
+from hpc_drake.tasks import make_task, pick_and_place, reaching, releasing
+from hpc_drake.tasks.base import R_DOWN, grasp_ee_position
+from hpc_drake.tasks.features import Snapshot, observation, rotation_from_6d, rotation_to_6d
+from hpc_drake.tasks.spec import get_task
+
+BOX = np.array([0.65, 0.0, scene.BOX_REST_Z])
+DEST = np.array([0.40, 0.30, scene.BOX_REST_Z + 0.02])
+
+
+def snap(ee=(0.5, 0.0, 0.3), box=BOX, touch=False, R=R_DOWN, target=(0.5, 0.0, 0.3),
+         velocity=(0, 0, 0), finger=0.0):
+    return Snapshot(touch=touch, ee_position=np.array(ee, float), ee_rotation=np.asarray(R, float),
+                    finger_angle=finger, object_position=np.array(box, float),
+                    object_velocity=np.array(velocity, float), destination=DEST,
+                    reach_target_position=np.array(target, float), reach_target_rotation=R_DOWN)
+
+
+def test_rotation_6d_round_trip():
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
+    np.testing.assert_array_equal(rotation_to_6d(R), [0, 1, 0, -1, 0, 0])
+    np.testing.assert_allclose(rotation_from_6d(rotation_to_6d(R)), R, atol=1e-15)
+
+
+def test_observation_is_the_features_in_table_order():
+    s = snap(touch=True, finger=0.7)
+    obs = observation(get_task("grasping"), s)
+    # touch, ee_position, ee_orientation (6), finger_angle, object_position
+    np.testing.assert_array_equal(obs, np.concatenate([[1.0], s.ee_position, rotation_to_6d(R_DOWN),
+                                                       [0.7], BOX]))
+
+
+def test_reaching_dense_reward_and_success_bonus():
+    task = make_task("reaching")
+    task.begin(snap(ee=(0.5, 0.0, 0.3)))
+    # 10 cm away, aligned: exp(-5 * 0.1) + 0.5 * exp(0) = 0.6065 + 0.5
+    outcome = task.step(snap(ee=(0.5, 0.1, 0.3)))
+    assert outcome.reward == pytest.approx(np.exp(-0.5) + 0.5) and not outcome.terminated
+    # within 2.5 cm and 30 deg at the second step: +200 - 0.1 * 2, episode ends
+    outcome = task.step(snap(ee=(0.5, 0.02, 0.3)))
+    assert outcome.success and outcome.terminated and outcome.reward == pytest.approx(199.8)
+
+
+def test_reaching_penalises_the_table_and_the_base():
+    task = make_task("reaching")
+    task.begin(snap())
+    low = task.step(snap(ee=(0.5, 0.0, 0.02), target=(0.5, 0.0, 0.3))).reward
+    assert low == pytest.approx(np.exp(-5 * 0.28) + 0.5 - reaching.PENALTY)
+
+
+def test_shaping_telescopes_and_leaves_success_alone():
+    plain, shaped = make_task("reaching"), make_task("reaching", reward_shaping=True)
+    path = [snap(ee=(0.5, y, 0.3)) for y in (0.3, 0.2, 0.1, 0.05, 0.0)]
+    for task in (plain, shaped):
+        task.begin(path[0])
+    total = 0.0
+    for s in path[1:]:
+        a, b = plain.step(s), shaped.step(s)
+        assert a.success == b.success and a.terminated == b.terminated
+        total += b.reward - a.reward
+    # sum of potential differences = potential(end) - potential(start) = 20 * 0.3 m
+    assert total == pytest.approx(reaching.SHAPING_DISTANCE * 0.3)
+    assert b.success
+
+
+def test_grasping_success_drop_and_leaving():
+    task = make_task("grasping")
+    grasp = grasp_ee_position(BOX)
+    task.begin(snap(ee=grasp + [0, 0, 0.05]))
+    lifted = BOX + [0, 0, 0.07]
+    outcome = task.step(snap(ee=grasp + [0, 0, 0.07], box=lifted, touch=True))
+    assert outcome.success and outcome.reward == pytest.approx(200 - 0.1)
+    task.begin(snap(ee=grasp + [0, 0, 0.05]))
+    task.step(snap(ee=grasp + [0, 0, 0.03], box=BOX + [0, 0, 0.03], touch=True))  # lifted 3 cm
+    dropped = task.step(snap(ee=grasp + [0, 0, 0.03], box=BOX, touch=False))
+    assert dropped.terminated and not dropped.success and dropped.info["failure"] == "drop"
+    task.begin(snap(ee=grasp + [0, 0, 0.05]))
+    left = task.step(snap(ee=grasp + [0, 0, 0.3]))
+    assert left.terminated and left.reward == -20.0 and left.info["failure"] == "left the object"
+
+
+def test_releasing_is_sparse_and_checks_placement():
+    task = make_task("releasing")
+    held = snap(box=DEST + [0, 0, 0.02], touch=True)
+    task.begin(held)
+    assert task.step(held).reward == 0.0
+    on_table = DEST.copy()
+    on_table[2] = scene.BOX_REST_Z
+    still_held = task.step(snap(box=on_table, touch=True))  # at rest but still touched
+    assert not still_held.success and not still_held.terminated
+    moving = task.step(snap(box=on_table, velocity=(0.2, 0, 0)))
+    assert not moving.success
+    placed = task.step(snap(box=on_table + [0.03, 0, 0]))  # 3 cm off: inside the 4 cm
+    assert placed.success and placed.reward == pytest.approx(200 - 0.4)
+    task.begin(held)
+    missed = task.step(snap(box=on_table + [0.05, 0, 0]))
+    assert missed.terminated and missed.reward == -20.0
+    assert releasing.SUCCESS_XY == 0.04
+
+
+def test_pick_and_place_rewards_the_pick_once_then_the_place():
+    task = make_task("pick_and_place")
+    task.begin(snap())
+    assert task.step(snap(box=BOX + [0, 0, 0.01], touch=True)).reward == 0.0  # not off the table yet
+    first = task.step(snap(box=BOX + [0, 0, 0.03], touch=True))
+    assert first.reward == pick_and_place.PICK_REWARD and first.info["picked"]
+    assert task.step(snap(box=BOX + [0, 0, 0.05], touch=True)).reward == 0.0
+    on_table = DEST.copy()
+    on_table[2] = scene.BOX_REST_Z
+    done = task.step(snap(box=on_table))
+    assert done.success and done.reward == pytest.approx(pick_and_place.PLACE_REWARD - 0.1 * 4)
+
+
+@pytest.mark.parametrize("name", ["picking", "placing", "pick_and_place"])
+def test_reach_target_rules(name):
+    task = make_task(name)
+    p, R = task.reach_target(BOX, DEST, False, np.zeros(3), np.eye(3))
+    np.testing.assert_array_equal(R, R_DOWN)
+    if name == "placing":
+        np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
+    else:  # the pre-grasp pose 12 cm above the grasp
+        np.testing.assert_allclose(p, grasp_ee_position(BOX) + [0, 0, 0.12])
+    if name == "pick_and_place":  # once the box is in the hand and off the table: the place pose
+        p, _ = task.reach_target(BOX + [0, 0, 0.05], DEST, True, np.zeros(3), np.eye(3))
+        np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
+
+
+def test_unknown_task_raises():
+    with pytest.raises(ValueError, match="unknown task 'stacking'"):
+        make_task("stacking")
