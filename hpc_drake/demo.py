@@ -81,17 +81,10 @@ def run(args) -> int:
         return gymnasium.make(ENV_ID, mode="meta", primitives=policies.primitives, deterministic=True, **kwargs)
 
     # Only the plotted episode is recorded: a visualizer in the diagram costs time every step.
-    from pydrake.geometry import StartMeshcat
-
-    meshcat = StartMeshcat()
-    env = make_env(meshcat=meshcat)
-    visualizer = env.unwrapped.visualizer
-    visualizer.StartRecording(False)  # record only; no live updates
+    env = make_env(meshcat=True)
+    env.unwrapped.start_recording()
     episodes = [run_episode(env, policies.meta_policy_fn, 0, args.seed, keep_weights=True)]
-    visualizer.StopRecording()
-    visualizer.PublishRecording()
-    html = out / "episode.html"
-    html.write_text(meshcat.StaticHtml())
+    html = env.unwrapped.save_recording(out / "episode.html")
     env.close()
     if args.episodes > 1:
         env = make_env()

@@ -229,3 +229,26 @@ def test_scripted_composition_solves_level_two_in_meta_mode(envs, task):
     env = envs(TASK_ENV_IDS[task], mode="meta", primitives="scripted", deterministic=True)
     successes = _run_scripted(env, lambda obs: np.asarray(meta(obs)), range(100, 110))
     assert successes >= 8, f"scripted {task} composition: {successes}/10"
+
+
+def test_meshcat_recording_writes_a_replay(tmp_path):
+    env = gym.make("hpc_drake/Releasing-v0", meshcat=True).unwrapped
+    env.start_recording()
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(7))
+    path = env.save_recording(tmp_path / "replay.html")
+    assert path.stat().st_size > 10_000 and "<html" in path.read_text()[:2000].lower()
+    with pytest.raises(ValueError, match="meshcat=True"):
+        gym.make("hpc_drake/Releasing-v0").unwrapped.start_recording()
+
+
+def test_async_vector_env():
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("hpc_drake/Reaching-v0")] * 2)
+    try:
+        obs, _ = envs.reset(seed=[0, 1])
+        assert obs.shape == (2, 18) and not np.array_equal(obs[0], obs[1])
+        obs, rewards, terminated, truncated, infos = envs.step(np.zeros((2, 6)))
+        assert obs.shape == (2, 18) and rewards.shape == (2,)
+    finally:
+        envs.close()

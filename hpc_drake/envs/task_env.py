@@ -10,6 +10,9 @@ positions (no rebuild, no re-parsing). One env step = one 50 ms policy step.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -38,6 +41,7 @@ class HpcTaskEnv(gym.Env):
                  reward_shaping: bool = False, max_episode_steps: int | None = None,
                  time_step: float = DEFAULT_TIME_STEP,
                  controller_period: float = DEFAULT_CONTROLLER_PERIOD, meshcat=None):
+        """See the README for the kwargs; meshcat: True (start one) or a pydrake Meshcat."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if render_mode not in (None, "rgb_array"):
@@ -88,11 +92,13 @@ class HpcTaskEnv(gym.Env):
                             controller.GetInputPort("observation"))
             builder.Connect(controller.GetOutputPort("action"), st.action_input)
             builder.ExportInput(controller.GetInputPort("weights"), "weights")
-        self.visualizer = None
-        if meshcat is not None:
-            from pydrake.geometry import MeshcatVisualizer
+        self.visualizer = self.meshcat = None
+        if meshcat is not None and meshcat is not False:
+            from pydrake.geometry import MeshcatVisualizer, StartMeshcat
 
-            self.visualizer = MeshcatVisualizer.AddToBuilder(builder, st.workcell.scene_graph, meshcat)
+            self.meshcat = StartMeshcat() if meshcat is True else meshcat
+            self.visualizer = MeshcatVisualizer.AddToBuilder(builder, st.workcell.scene_graph,
+                                                             self.meshcat)
         self._camera = None
         if self.render_mode == "rgb_array":
             from hpc_drake.envs.camera import add_camera
@@ -167,6 +173,24 @@ class HpcTaskEnv(gym.Env):
         image = self._camera.GetOutputPort("color_image").Eval(
             self._camera.GetMyContextFromRoot(self.context))
         return np.array(image.data[:, :, :3], copy=True)
+
+    def start_recording(self) -> None:
+        """Record what follows (steps and resets) for a meshcat replay (needs meshcat=...)."""
+        if self.visualizer is None:
+            raise ValueError("recording needs the env made with meshcat=True (or a Meshcat)")
+        self.visualizer.StartRecording(False)  # record only; no live drawing per step
+
+    def save_recording(self, path) -> Path:
+        """Stop recording and write one self-contained HTML replay (opens offline)."""
+        if self.visualizer is None:
+            raise ValueError("recording needs the env made with meshcat=True (or a Meshcat)")
+        self.visualizer.StopRecording()
+        self.visualizer.PublishRecording()
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(self.meshcat.StaticHtml())
+        os.replace(tmp, path)
+        return path
 
     # ---- helpers --------------------------------------------------------------------------------------
     def _ik(self, position, rotation):
