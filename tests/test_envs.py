@@ -252,3 +252,17 @@ def test_async_vector_env():
         assert obs.shape == (2, 18) and rewards.shape == (2,)
     finally:
         envs.close()
+
+
+def test_decision_interval_holds_the_action_and_sums_the_reward():
+    one = gym.make("hpc_drake/Grasping-v0").unwrapped
+    three = gym.make("hpc_drake/Grasping-v0", decision_interval=3).unwrapped
+    one.reset(seed=4)
+    three.reset(seed=4)
+    action = np.array([0.3, -0.2, -0.5, 0.0, 0.1, 0.0, 0.5])
+    total = sum(one.step(action)[1] for _ in range(3))
+    obs3, reward3, *_ = three.step(action)
+    np.testing.assert_allclose(obs3, one._observation(), atol=1e-12)
+    assert reward3 == pytest.approx(total)
+    with pytest.raises(ValueError, match="decision_interval"):
+        gym.make("hpc_drake/Grasping-v0", decision_interval=0)

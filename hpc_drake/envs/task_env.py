@@ -39,6 +39,7 @@ class HpcTaskEnv(gym.Env):
     def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
                  deterministic: bool = False, render_mode: str | None = None,
                  reward_shaping: bool = False, max_episode_steps: int | None = None,
+                 decision_interval: int = 1,
                  time_step: float = DEFAULT_TIME_STEP,
                  controller_period: float = DEFAULT_CONTROLLER_PERIOD, meshcat=None):
         """See the README for the kwargs; meshcat: True (start one) or a pydrake Meshcat."""
@@ -51,6 +52,11 @@ class HpcTaskEnv(gym.Env):
         if mode == "meta" and not self.spec_task.is_compound:
             raise ValueError(f"mode='meta' needs a compound task (picking, placing, pick_and_place); "
                              f"{task!r} is a level-1 skill: use mode='flat'")
+        if int(decision_interval) != decision_interval or decision_interval < 1:
+            raise ValueError(f"decision_interval must be a whole number >= 1, got {decision_interval!r}")
+        # policy steps per env step: 30 with composition="binary" is the paper's fixed-horizon
+        # skill selection (one primitive chosen for 30 steps)
+        self.decision_interval = int(decision_interval)
         self.mode, self.composition, self.deterministic = mode, composition, deterministic
         self.render_mode = render_mode
         self.max_episode_steps = max_episode_steps or self.task.max_steps
@@ -150,22 +156,31 @@ class HpcTaskEnv(gym.Env):
         return self._observation(), {"is_success": False}
 
     def step(self, action):
+        """One env step: `decision_interval` policy steps (50 ms each) with this action held.
+
+        The reward is the sum over those policy steps; the episode may end inside them.
+        """
         action = self._validate_action(action)
         self._input.FixValue(self.context, action)
         info = self._controller_info(action) if self.controller is not None else {}
-        self._steps += 1
-        try:
-            self.simulator.AdvanceTo(self.context.get_time() + self.station.policy_period)
-            state = self._plant_context.get_discrete_state_vector().value()
-            if not np.all(np.isfinite(state)):
-                raise RuntimeError("non-finite plant state")
-        except RuntimeError as error:  # a failed simulation ends the episode, never the caller
-            info.update(is_success=False, sim_error=str(error))
-            return np.zeros(self.observation_space.shape), 0.0, False, True, info
-        outcome = self.task.step(self._snapshot_port.Eval(self._features_context))
+        reward = 0.0
+        for _ in range(self.decision_interval):
+            self._steps += 1
+            try:
+                self.simulator.AdvanceTo(self.context.get_time() + self.station.policy_period)
+                state = self._plant_context.get_discrete_state_vector().value()
+                if not np.all(np.isfinite(state)):
+                    raise RuntimeError("non-finite plant state")
+            except RuntimeError as error:  # a failed simulation ends the episode, never the caller
+                info.update(is_success=False, sim_error=str(error))
+                return np.zeros(self.observation_space.shape), reward, False, True, info
+            outcome = self.task.step(self._snapshot_port.Eval(self._features_context))
+            reward += outcome.reward
+            truncated = not outcome.terminated and self._steps >= self.max_episode_steps
+            if outcome.terminated or truncated:
+                break
         info.update(outcome.info, is_success=outcome.success)
-        truncated = not outcome.terminated and self._steps >= self.max_episode_steps
-        return self._observation(), outcome.reward, outcome.terminated, truncated, info
+        return self._observation(), reward, outcome.terminated, truncated, info
 
     def render(self):
         if self._camera is None:
