@@ -44,7 +44,7 @@ except (ImportError, AttributeError):  # a numpy without them: the public (slowe
 
 @dataclass(frozen=True)
 class OscGains:
-    kp: float = 50.0  # position stiffness (1/s^2)
+    kp: float = 150.0  # position stiffness (1/s^2); the authors: 50, see the README
     ko: float = 180.0  # orientation stiffness on abr's quaternion-vector error
     kv: float = 20.0  # task-space damping (1/s), also the null-space damping
     vmax_linear: float = 0.4  # m/s
