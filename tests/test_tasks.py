@@ -135,3 +135,14 @@ def test_reach_target_rules(name):
 def test_unknown_task_raises():
     with pytest.raises(ValueError, match="unknown task 'stacking'"):
         make_task("stacking")
+
+
+def test_grasping_pays_the_height_gain_once():
+    """Holding the box just under the success height earns no more lift reward."""
+    task = make_task("grasping")
+    grasp = grasp_ee_position(BOX)
+    task.begin(snap(ee=grasp, touch=True))
+    held = dict(ee=grasp + [0, 0, 0.069], box=BOX + [0, 0, 0.069], touch=True)
+    first, second = task.step(snap(**held)), task.step(snap(**held))
+    assert first.reward - second.reward == pytest.approx(100 * 0.069)
+    assert second.reward == pytest.approx(1.0 + 0.5 + 0.5)  # at the grasp, pointing down, touching

@@ -18,7 +18,11 @@ MAX_TILT = 0.3  # rad
 SUCCESS_LIFT = 0.07  # m: the box lifted this far above its start while touched
 DROP_LIFT = 0.02  # m: once lifted this far, losing it (untouched, back down) is a drop
 LEAVE_DISTANCE = 0.20  # m: the ee farther than this from the grasp pose ends the episode
-# Dense terms (the authors': distance, orientation, finger contact, 100 x height gain)
+# Dense terms (the authors': distance, orientation, finger contact, 100 x height gain). The
+# height term pays each step's gain (100 x the rise of the box, counted up to SUCCESS_LIFT), so
+# it adds up to 7 over an episode: paid per step on the height itself, SAC learned to hold the
+# box just under 7 cm and collect ~7 a step instead of ending the episode with the success.
+# The per-step terms are at most 2, worth at most 2 / (1 - gamma) = 100 < 200 at gamma 0.98.
 DIST_SCALE, ORIENT_WEIGHT, TOUCH_WEIGHT, LIFT_WEIGHT = 10.0, 0.5, 0.5, 100.0
 
 
@@ -51,6 +55,7 @@ class GraspingTask(Task):
     def begin(self, snapshot):
         super().begin(snapshot)
         self.max_lift = 0.0
+        self.paid_lift = 0.0  # the lift (clipped to [0, SUCCESS_LIFT]) already rewarded
         self.start_distance = grasp_distance(snapshot)
 
     def evaluate(self, snap):
@@ -65,8 +70,10 @@ class GraspingTask(Task):
         if dropped or left:
             info["failure"] = "drop" if dropped else "left the object"
             return StepOutcome(self.failure_penalty, True, False, info)
+        counted = float(np.clip(lift, 0.0, SUCCESS_LIFT))
+        gain, self.paid_lift = counted - self.paid_lift, counted
         reward = (np.exp(-DIST_SCALE * distance)
                   + ORIENT_WEIGHT * np.exp(-2.0 * tilt_from_down(snap.ee_rotation))
                   + TOUCH_WEIGHT * float(snap.touch)
-                  + LIFT_WEIGHT * float(np.clip(lift, 0.0, SUCCESS_LIFT)))
+                  + LIFT_WEIGHT * gain)
         return StepOutcome(float(self.dense_scale * reward), False, False, info)
