@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hpc_drake.robot import scene
-from hpc_drake.tasks import make_task, pick_and_place, reaching, releasing
+from hpc_drake.tasks import grasping, make_task, pick_and_place, reaching, releasing
 from hpc_drake.tasks.base import R_DOWN, grasp_ee_position
 from hpc_drake.tasks.features import Snapshot, observation, rotation_from_6d, rotation_to_6d
 from hpc_drake.tasks.spec import get_task
@@ -144,5 +144,5 @@ def test_grasping_pays_the_height_gain_once():
     task.begin(snap(ee=grasp, touch=True))
     held = dict(ee=grasp + [0, 0, 0.069], box=BOX + [0, 0, 0.069], touch=True)
     first, second = task.step(snap(**held)), task.step(snap(**held))
-    assert first.reward - second.reward == pytest.approx(100 * 0.069)
+    assert first.reward - second.reward == pytest.approx(grasping.LIFT_WEIGHT * 0.069)
     assert second.reward == pytest.approx(1.0 + 0.5 + 0.5)  # at the grasp, pointing down, touching

@@ -18,12 +18,14 @@ MAX_TILT = 0.3  # rad
 SUCCESS_LIFT = 0.07  # m: the box lifted this far above its start while touched
 DROP_LIFT = 0.02  # m: once lifted this far, losing it (untouched, back down) is a drop
 LEAVE_DISTANCE = 0.20  # m: the ee farther than this from the grasp pose ends the episode
-# Dense terms (the authors': distance, orientation, finger contact, 100 x height gain). The
-# height term pays each step's gain (100 x the rise of the box, counted up to SUCCESS_LIFT), so
-# it adds up to 7 over an episode: paid per step on the height itself, SAC learned to hold the
-# box just under 7 cm and collect ~7 a step instead of ending the episode with the success.
-# The per-step terms are at most 2, worth at most 2 / (1 - gamma) = 100 < 200 at gamma 0.98.
-DIST_SCALE, ORIENT_WEIGHT, TOUCH_WEIGHT, LIFT_WEIGHT = 10.0, 0.5, 0.5, 100.0
+# Dense terms (the authors': distance, orientation, finger contact, and the height gain). The
+# height term pays each step's gain (LIFT_WEIGHT x the rise of the box, counted up to
+# SUCCESS_LIFT), so it adds up to LIFT_WEIGHT x 0.07 over an episode whatever the timing.
+# Paid per step on the height itself (100 x height), SAC learned to hold the box just under
+# 7 cm and collect ~7 a step instead of ending the episode with the success. With 100 x the
+# gain (7 in all) it found no lift within 30k steps; 1000 x the gain pays ~18 a step while
+# lifting. The other terms are at most 2 a step: 2 / (1 - gamma) = 100 < 200 at gamma 0.98.
+DIST_SCALE, ORIENT_WEIGHT, TOUCH_WEIGHT, LIFT_WEIGHT = 10.0, 0.5, 0.5, 1000.0
 
 
 def grasp_distance(snap) -> float:
