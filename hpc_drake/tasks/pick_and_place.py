@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from hpc_drake.robot import scene
-from hpc_drake.tasks.base import (R_DOWN, EpisodeStart, StepOutcome, Task, is_lifted,
+from hpc_drake.tasks.base import (R_DOWN, EpisodeStart, StepOutcome, Task, grasp_ee_position, is_lifted,
                                   random_rotation_near, sample_box_xy, sample_destination)
 from hpc_drake.tasks.picking import pregrasp_target
 from hpc_drake.tasks.placing import place_target
@@ -23,6 +23,9 @@ MAX_STEPS = 400
 START_POSITION_NOISE = 0.05  # m around the ready ee position
 MAX_TILT = 0.2  # rad
 PICK_REWARD, PLACE_REWARD = 20.0, 180.0
+# Shaping (reward_shaping=True): potential -SHAPING_SCALE x (box to destination, plus the ee to
+# its grasp pose until the box is lifted)
+SHAPING_SCALE = 20.0
 
 
 class PickAndPlaceTask(Task):
@@ -41,9 +44,15 @@ class PickAndPlaceTask(Task):
             return place_target(destination)
         return pregrasp_target(object_position)
 
+    def potential(self, snap) -> float:
+        distance = float(np.linalg.norm(snap.object_position - snap.destination))
+        if not is_lifted(snap.object_position, snap.touch):
+            distance += float(np.linalg.norm(snap.ee_position - grasp_ee_position(snap.object_position)))
+        return -SHAPING_SCALE * distance
+
     def begin(self, snapshot):
-        super().begin(snapshot)
         self.picked = False
+        super().begin(snapshot)
 
     def evaluate(self, snap):
         lift = self.lift_height(snap)
