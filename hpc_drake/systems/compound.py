@@ -82,39 +82,37 @@ def _shipped_dir(task: str, what: str):
     return directory
 
 
-def _load_primitive(task: str, source):
-    """Level-1 `task`'s policy from a source: None, 'scripted', a dir, a module or a callable."""
+def _load_policy(task: str, source, kind: str, scripted_default: bool = False):
+    """`task`'s primitive (kind "primitive") or meta-policy ("meta_policy") from a source:
+    None (the shipped checkpoint, or the scripted policy if scripted_default), 'scripted', a
+    checkpoint directory, a torch module or a callable."""
     spec = get_task(task)
+    scripted = scripted_primitive if kind == "primitive" else scripted_meta_policy
     if source is None:
-        source = _shipped_dir(task, "primitive")
+        if scripted_default:
+            return scripted(task)
+        source = _shipped_dir(task, "primitive" if kind == "primitive" else "meta-policy")
     if isinstance(source, str) and source == "scripted":
-        return scripted_primitive(task)
+        return scripted(task)
     if _is_path(source):
-        module, _ = load_policy(source, kind="primitive", task=task, feature_names=spec.features,
-                                action_names=spec.action_names)
+        outputs = spec.action_names if kind == "primitive" else spec.children
+        module, _ = load_policy(source, kind=kind, task=task, feature_names=spec.features,
+                                action_names=outputs)
         return module
     if (torch is not None and isinstance(source, torch.nn.Module)) or callable(source):
         return source
-    raise ValueError(f"primitive source for {task!r} must be None, 'scripted', a checkpoint directory, "
+    what = "primitive source" if kind == "primitive" else "meta_policy"
+    extra = "" if kind == "primitive" else " 'input',"
+    raise ValueError(f"{what} for {task!r} must be None, 'scripted',{extra} a checkpoint directory, "
                      f"a torch module or a callable; got {source!r}")
+
+
+def _load_primitive(task: str, source):
+    return _load_policy(task, source, "primitive")
 
 
 def _load_meta(task: str, source, scripted_default: bool):
-    spec = get_task(task)
-    if source is None:
-        if scripted_default:
-            return scripted_meta_policy(task)
-        source = _shipped_dir(task, "meta-policy")
-    if isinstance(source, str) and source == "scripted":
-        return scripted_meta_policy(task)
-    if _is_path(source):
-        module, _ = load_policy(source, kind="meta_policy", task=task, feature_names=spec.features,
-                                action_names=spec.children)
-        return module
-    if (torch is not None and isinstance(source, torch.nn.Module)) or callable(source):
-        return source
-    raise ValueError(f"meta_policy for {task!r} must be None, 'scripted', 'input', a checkpoint directory, "
-                     f"a torch module or a callable; got {source!r}")
+    return _load_policy(task, source, "meta_policy", scripted_default)
 
 
 def _child_sources(spec: TaskSpec, primitives) -> dict[str, Any]:
