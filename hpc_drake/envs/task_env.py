@@ -5,7 +5,8 @@
     plant state, contact results -> task_features -> observation (-> the controller, and the env)
 
 The Diagram is built once; `reset` copies a stored default context and sets the sampled
-positions (no rebuild, no re-parsing). One env step = one 50 ms policy step.
+positions (no rebuild, no re-parsing). One env step = `decision_interval` (default 1) 50 ms
+policy steps.
 """
 
 from __future__ import annotations
