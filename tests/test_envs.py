@@ -49,9 +49,11 @@ def test_meta_mode_on_a_level_one_task_raises(env_id):
         gym.make(env_id, mode="meta", primitives="scripted")
 
 
-def test_unknown_mode_raises():
+def test_unknown_mode_or_composition_raises():
     with pytest.raises(ValueError, match="mode must be one of"):
         gym.make("hpc_drake/Reaching-v0", mode="hierarchical")
+    with pytest.raises(ValueError, match="composition must be one of"):
+        gym.make("hpc_drake/Picking-v0", mode="meta", primitives="scripted", composition="poe")
 
 
 def test_observation_layout_matches_the_plant(envs):

@@ -20,6 +20,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from hpc_drake.composition import RULES
 from hpc_drake.control.station import DEFAULT_CONTROLLER_PERIOD, add_station
 from hpc_drake.envs.features_system import TaskFeatures
 from hpc_drake.robot import scene
@@ -46,6 +47,8 @@ class HpcTaskEnv(gym.Env):
         """See the README for the kwargs; meshcat: True (start one) or a pydrake Meshcat."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if composition not in RULES:
+            raise ValueError(f"composition must be one of {RULES}, got {composition!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.task = make_task(task, reward_shaping=reward_shaping)
@@ -77,7 +80,7 @@ class HpcTaskEnv(gym.Env):
     def _build(self, primitives, time_step, controller_period, meshcat):
         builder = DiagramBuilder()
         st = add_station(builder, time_step=time_step, controller_period=controller_period,
-                         action_size=7 if self.spec_task.action_dim == 7 else 6)
+                         action_size=self.spec_task.action_dim)
         plant = st.workcell.plant
         features = builder.AddNamedSystem("task_features", TaskFeatures(st.workcell, self.task))
         builder.Connect(plant.get_state_output_port(), features.GetInputPort("plant_state"))
