@@ -95,7 +95,7 @@ def stable_dot(dot: str) -> str:
 
 def add_arguments(parser) -> None:
     parser.add_argument("--out", default="diagrams", help="output directory (default: diagrams)")
-    parser.add_argument("names", nargs="*", help=f"diagrams to render (default: all registered)")
+    parser.add_argument("names", nargs="*", help="diagrams to render (default: all registered)")
 
 
 def run(args) -> int:

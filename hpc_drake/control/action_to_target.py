@@ -30,7 +30,6 @@ from pydrake.systems.primitives import DiscreteTimeIntegrator
 
 from hpc_drake.control.osc import POSE_SIZE, rotation_to_quat, validate_pose
 from hpc_drake.robot import scene
-from hpc_drake.robot.model import ARM_INSTANCE, EE_FRAME
 
 POSITION_SCALE = 1.0 / 25.0  # m per unit action
 ROTATION_SCALE = 1.0 / 5.0  # rad per unit action

@@ -24,7 +24,6 @@ from hpc_drake.control.action_to_target import POLICY_PERIOD, ActionToTarget, po
 from hpc_drake.control.ee_pose import EndEffectorPose
 from hpc_drake.control.gripper import make_gripper
 from hpc_drake.control.osc import OperationalSpaceController, OscGains
-from hpc_drake.robot import scene
 from hpc_drake.robot.model import make_control_plant
 from hpc_drake.robot.workcell import DEFAULT_TIME_STEP, Workcell, make_workcell
 

@@ -13,18 +13,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from hpc_drake.robot.workcell import bodies_touch
 from hpc_drake.tasks.base import R_DOWN
 from hpc_drake.tasks.features import Snapshot, observation
-
-
-def bodies_touch(contact_results, body, others) -> bool:
-    """Whether `body` (a BodyIndex) is in point contact with any BodyIndex in `others`."""
-    for i in range(contact_results.num_point_pair_contacts()):
-        info = contact_results.point_pair_contact_info(i)
-        a, b = info.bodyA_index(), info.bodyB_index()
-        if (a == body and b in others) or (b == body and a in others):
-            return True
-    return False
 
 
 class TaskFeatures(LeafSystem):
@@ -59,7 +50,7 @@ class TaskFeatures(LeafSystem):
         """Set the fixed reaching target (a parameter) in this system's context."""
         value = np.concatenate([np.asarray(position, float), np.asarray(rotation, float).ravel()])
         if value.shape != (12,) or not np.all(np.isfinite(value)):
-            raise ValueError(f"reach target must be a finite position (3,) and rotation (3, 3)")
+            raise ValueError("reach target must be a finite position (3,) and rotation (3, 3)")
         context.get_mutable_numeric_parameter(self._target_index).SetFromVector(value)
 
     def _calc_snapshot(self, context, output):

@@ -27,7 +27,6 @@ from hpc_drake.robot import scene
 from hpc_drake.robot.kinematics import solve_ik
 from hpc_drake.robot.workcell import DEFAULT_TIME_STEP
 from hpc_drake.tasks import make_task
-from hpc_drake.tasks.spec import FEATURE_SIZES
 
 MODES = ("flat", "meta")
 SETTLE_STEPS_HELD = 2  # policy steps with a zero action after placing the box in the hand

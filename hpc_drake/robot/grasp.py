@@ -30,7 +30,7 @@ def compute_grasp(depth: float = GRASP_DEPTH, y_offset: float = GRASP_Y_OFFSET,
     Builds a throw-away plant (arm + hand + a free box), puts the arm at q = 0 and the box at
     (0, y_offset, depth) in ee; bisects each finger's angle to signed distance 0.
     """
-    from pydrake.geometry import Box, SceneGraph
+    from pydrake.geometry import Box
     from pydrake.math import RigidTransform
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.multibody.tree import SpatialInertia

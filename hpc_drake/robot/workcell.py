@@ -15,10 +15,9 @@ from pydrake.geometry import (
     CollisionFilterDeclaration,
     GeometrySet,
     ProximityProperties,
-    Rgba,
     Sphere,
 )
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import (
     AddMultibodyPlantSceneGraph,
     ContactModel,
@@ -51,6 +50,16 @@ CONTACT_APPROXIMATIONS = {
 # Corner spheres carry the box's contact with the table: point contact gives one point per
 # geometry pair, so a box-on-box contact rocks; four+ corner points rest flat and cheaply.
 BOX_CORNER_RADIUS = 0.002
+
+
+def bodies_touch(contact_results, body, others) -> bool:
+    """Whether `body` (a BodyIndex) is in point contact with any BodyIndex in `others`."""
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        a, b = info.bodyA_index(), info.bodyB_index()
+        if (a == body and b in others) or (b == body and a in others):
+            return True
+    return False
 
 
 @dataclass
@@ -96,14 +105,8 @@ class Workcell:
 
     def touch(self, context) -> bool:
         """True when any finger or the hand is in contact with the box (contact results)."""
-        results = self.plant.get_contact_results_output_port().Eval(context)
-        box = self.box_body.index()
-        for i in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(i)
-            a, b = info.bodyA_index(), info.bodyB_index()
-            if (a == box and b in self.hand_bodies) or (b == box and a in self.hand_bodies):
-                return True
-        return False
+        return bodies_touch(self.plant.get_contact_results_output_port().Eval(context),
+                            self.box_body.index(), self.hand_bodies)
 
     # ---- state setters for resets (plant context) -----------------------------------------
     def set_arm_q(self, context, q) -> None:

@@ -29,7 +29,7 @@ import numpy as np
 
 from hpc_drake.robot import grasp as robot_grasp
 from hpc_drake.robot import scene
-from hpc_drake.tasks.base import LIFTED_CLEARANCE, R_DOWN, grasp_ee_position
+from hpc_drake.tasks.base import LIFTED_CLEARANCE, grasp_ee_position
 from hpc_drake.tasks.spec import get_task
 
 # --- shared -------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ import numpy as np
 
 from hpc_drake.robot import scene
 from hpc_drake.tasks.base import (R_DOWN, EpisodeStart, StepOutcome, Task, grasp_ee_position,
-                                  random_rotation_near, sample_box_xy, sample_destination)
+                                  random_rotation_near, sample_destination)
 from hpc_drake.tasks.spec import get_task
 
 MAX_STEPS = 100
@@ -17,7 +17,6 @@ MAX_TILT = 0.15  # rad
 SUCCESS_XY = 0.04  # m: box within this of the destination in xy ...
 REST_SPEED = 0.05  # m/s: ... at rest ...
 REST_HEIGHT = 0.01  # m: ... standing on the table (centre within this of its resting height)
-GRIPPER_HELD_ANGLE = None  # the env closes the fingers on the box (robot.grasp)
 SHAPING_SCALE = 10.0  # potential-based shaping: -SHAPING_SCALE * box-destination distance
 
 
