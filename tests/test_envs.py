@@ -112,15 +112,20 @@ def test_reset_ranges_grasping(envs):
 
 
 def test_reset_ranges_releasing_and_placing_start_held(envs):
-    for env_id, low, high in (("hpc_drake/Releasing-v0", 0.0, 0.07),
-                              ("hpc_drake/Placing-v0", placing.START_RADIUS_LOW - 0.02,
-                               placing.START_RADIUS_HIGH + 0.02)):
-        env = envs(env_id)
-        for f in _starts(env, range(20)):
-            assert f["touch"][0] == 1.0, env_id  # the box is held after settling
-            d = f["destination"]
-            assert np.all(np.abs(d - scene.DESTINATION_CENTER) <= np.array(scene.DESTINATION_HALF_RANGE) + 1e-9)
-            assert low <= np.linalg.norm(f["object_position"] - d) <= high, env_id
+    for f in _starts(envs("hpc_drake/Releasing-v0"), range(20)):
+        assert f["touch"][0] == 1.0  # the box is held after settling
+        assert np.linalg.norm(f["object_position"] - f["destination"]) <= 0.07
+    box_low = np.array(scene.BOX_SPAWN_LOW)
+    for f in _starts(envs("hpc_drake/Placing-v0"), range(20)):
+        assert f["touch"][0] == 1.0
+        d, box = f["destination"], f["object_position"]
+        assert np.all(np.abs(d - scene.DESTINATION_CENTER) <= np.array(scene.DESTINATION_HALF_RANGE) + 1e-9)
+        # on the way from the box region to the destination, at least a quarter of the way off
+        # the destination, at a carrying height (settling moves the box a few mm)
+        assert np.linalg.norm(box[:2] - d[:2]) >= (1 - placing.START_MAX_FRACTION) * np.linalg.norm(box_low - d[:2]) - 0.02
+        assert box[0] <= scene.BOX_SPAWN_HIGH[0] + 0.02 and d[0] - 0.02 <= box[0]
+        lift = box[2] - scene.BOX_REST_Z
+        assert placing.START_HEIGHT_LOW - 0.01 <= lift <= placing.START_HEIGHT_HIGH + 0.01
 
 
 def test_sparse_reward_is_zero_until_success(envs):

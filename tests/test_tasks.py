@@ -121,15 +121,34 @@ def test_pick_and_place_rewards_the_pick_once_then_the_place():
 @pytest.mark.parametrize("name", ["picking", "placing", "pick_and_place"])
 def test_reach_target_rules(name):
     task = make_task(name)
-    p, R = task.reach_target(BOX, DEST, False, np.zeros(3), np.eye(3))
+    p, R = task.reach_target(snap(), np.zeros(3), np.eye(3))
     np.testing.assert_array_equal(R, R_DOWN)
     if name == "placing":
         np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
     else:  # the pre-grasp pose 12 cm above the grasp
         np.testing.assert_allclose(p, grasp_ee_position(BOX) + [0, 0, 0.12])
     if name == "pick_and_place":  # once the box is in the hand and off the table: the place pose
-        p, _ = task.reach_target(BOX + [0, 0, 0.05], DEST, True, np.zeros(3), np.eye(3))
+        lifted = BOX + [0, 0, 0.05]
+        p, _ = task.reach_target(snap(ee=grasp_ee_position(lifted), box=lifted, touch=True),
+                                 np.zeros(3), np.eye(3))
         np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
+
+
+def test_place_target_follows_the_box_in_the_hand():
+    """A real grasp holds the box off the nominal point: the place pose carries that offset, so
+    the box (not the nominal grasp point) ends 1 cm above the destination."""
+    task = make_task("placing")
+    box = np.array([0.6, 0.1, 0.08])
+    off = np.array([0.02, 0.0, 0.015])  # in the ee frame
+    ee = grasp_ee_position(box, R_DOWN) - R_DOWN @ off
+    p, _ = task.reach_target(snap(ee=ee, box=box, touch=True), np.zeros(3), np.eye(3))
+    np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]) - R_DOWN @ off, atol=1e-12)
+    # not touched: the nominal grasp point; an implausible offset is capped at 4 cm
+    p, _ = task.reach_target(snap(ee=ee, box=box, touch=False), np.zeros(3), np.eye(3))
+    np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
+    far = grasp_ee_position(box, R_DOWN) - R_DOWN @ np.array([0.3, 0.0, 0.0])
+    p, _ = task.reach_target(snap(ee=far, box=box, touch=True), np.zeros(3), np.eye(3))
+    np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]) - R_DOWN @ [0.04, 0, 0], atol=1e-12)
 
 
 def test_unknown_task_raises():

@@ -62,15 +62,17 @@ class TaskFeatures(LeafSystem):
         target = context.get_numeric_parameter(self._target_index).get_value()
         touch = bodies_touch(self._contact_port.Eval(context), wc.box_body.index(),
                              wc.hand_bodies)
-        reach_p, reach_R = self._task.reach_target(box_p, destination, touch, target[:3],
-                                                   target[3:].reshape(3, 3))
-        output.set_value(Snapshot(
+        fixed_p, fixed_R = target[:3], target[3:].reshape(3, 3)
+        snap = Snapshot(
             touch=touch,
             ee_position=ee_p, ee_rotation=ee_R, finger_angle=wc.finger_angle(pc),
             object_position=box_p, object_velocity=wc.box_velocity(pc)[3:],
             destination=destination,
-            reach_target_position=np.asarray(reach_p, float),
-            reach_target_rotation=np.asarray(reach_R, float)))
+            reach_target_position=fixed_p, reach_target_rotation=fixed_R)
+        reach_p, reach_R = self._task.reach_target(snap, fixed_p, fixed_R)
+        snap.reach_target_position = np.asarray(reach_p, float)
+        snap.reach_target_rotation = np.asarray(reach_R, float)
+        output.set_value(snap)
 
     def _calc_observation(self, context, output):
         output.SetFromVector(observation(self._spec, self._snapshot_port.Eval(context)))

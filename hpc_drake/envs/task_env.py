@@ -144,7 +144,8 @@ class HpcTaskEnv(gym.Env):
         self.context.SetTimeStateAndParametersFrom(self._default_context)
         self.station.reset(self.context, arm_q=q, finger_angle=start.finger_angle,
                            box_pose=None if start.box_held else (start.box_position, 0.0),
-                           box_held=start.box_held, destination=start.destination)
+                           box_held=start.box_held, held_offset=start.held_offset,
+                           destination=start.destination)
         self.features.set_reach_target(self._features_context, start.reach_target_position,
                                        start.reach_target_rotation)
         if self.controller is not None and not self.deterministic:

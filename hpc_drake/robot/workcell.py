@@ -152,16 +152,21 @@ class Workcell:
         self.plant.SetFreeBodyPose(context, self.destination_body, RigidTransform(p))
         self.plant.SetFreeBodySpatialVelocity(context, self.destination_body, _zero_velocity())
 
-    def set_box_held(self, context) -> float:
+    def set_box_held(self, context, offset=(0.0, 0.0, 0.0)) -> float:
         """Put the box between the fingers of the hand as posed in `context`, fingers closed on it.
 
-        Set the arm first. The box centre goes to the grasp point (GRASP_POINT_IN_EE), its axes
-        along the ee frame's; the fingers go to the angle where they touch its faces.
+        Set the arm first. The box centre goes to the grasp point (GRASP_POINT_IN_EE) moved by
+        `offset` (ee frame: along the finger pads (x) or deeper into the hand (z), as real
+        grasps hold it), its axes along the ee frame's; the fingers go to the angle where they
+        touch its faces.
         Returns the finger command that keeps it held (contact angle + squeeze margin); give
         that to the gripper (e.g. ActionToTarget.reset) so the PD squeezes from the first step.
         """
         X_WE = self.ee_frame.CalcPoseInWorld(context)
-        X_WB = X_WE @ RigidTransform(GRASP_POINT_IN_EE)
+        offset = np.asarray(offset, dtype=float)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ValueError(f"held box offset must be a finite 3-vector, got {offset!r}")
+        X_WB = X_WE @ RigidTransform(np.asarray(GRASP_POINT_IN_EE) + offset)
         self.set_box_pose(context, X_WB.translation(), X_WB.rotation())
         # a hair past first contact, so the contact exists (and `touch` is true) from the start
         self.set_finger_angles(context, FINGER_CONTACT_ANGLE + 0.005)

@@ -16,6 +16,7 @@ R_DOWN = np.diag([1.0, -1.0, -1.0])
 # The box counts as lifted when it is touched and this far above its resting height (below
 # the 3 cm at which placing holds it over the destination, so carrying it stays "lifted")
 LIFTED_CLEARANCE = 0.015  # m
+MAX_HELD_OFFSET = 0.04  # m: held_offset trusts a measured in-hand offset this far off nominal
 
 
 def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
@@ -46,9 +47,22 @@ def sample_in_ball(center, radius_low: float, radius_high: float, rng, z_min: fl
     raise RuntimeError("sample_in_ball: no point above z_min; the ranges are inconsistent")
 
 
-def grasp_ee_position(object_position, ee_rotation=R_DOWN) -> np.ndarray:
-    """Where the ee origin must be for the box at `object_position` to sit in the grasp."""
-    return np.asarray(object_position) - ee_rotation @ GRASP_POINT_IN_EE
+def grasp_ee_position(object_position, ee_rotation=R_DOWN, offset=GRASP_POINT_IN_EE) -> np.ndarray:
+    """Where the ee origin must be for the box at `object_position` to sit at `offset` in the
+    ee frame (by default the nominal grasp point)."""
+    return np.asarray(object_position) - ee_rotation @ np.asarray(offset)
+
+
+def held_offset(snap: Snapshot) -> np.ndarray:
+    """Where the box centre sits in the ee frame: as measured while the hand touches it (a real
+    grasp holds it up to ~2 cm off the nominal point), else the nominal GRASP_POINT_IN_EE."""
+    if not snap.touch:
+        return np.asarray(GRASP_POINT_IN_EE, dtype=float)
+    offset = snap.ee_rotation.T @ (snap.object_position - snap.ee_position)
+    nominal = np.asarray(GRASP_POINT_IN_EE, dtype=float)
+    deviation = offset - nominal  # a touch at the fingers' outside is no grasp: cap the correction
+    norm = float(np.linalg.norm(deviation))
+    return nominal + deviation * min(1.0, MAX_HELD_OFFSET / norm) if norm > 0 else nominal
 
 
 def is_lifted(object_position, touch) -> bool:
@@ -74,7 +88,8 @@ class EpisodeStart:
     ee_rotation: np.ndarray  # ... with this orientation
     box_position: np.ndarray  # box centre (ignored when box_held)
     destination: np.ndarray
-    box_held: bool = False  # place the box in the closed hand instead
+    box_held: bool = False  # place the box in the closed hand instead ...
+    held_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))  # ... this far off the grasp point (ee frame)
     finger_angle: float = 0.0
     reach_target_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     reach_target_rotation: np.ndarray = field(default_factory=lambda: R_DOWN.copy())
@@ -119,9 +134,10 @@ class Task:
         self.last_potential = self.potential(snapshot)
 
     # --- the reaching target the task shows its primitives (rule-based in compounds) ------
-    def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
-        """(p_r, R_r) shown as reach_target_* features; a pure function of the world, so the
-        Drake feature system and the env compute it the same way. Reaching: the sampled target."""
+    def reach_target(self, snap: Snapshot, fixed_position, fixed_rotation):
+        """(p_r, R_r) shown as reach_target_* features: a pure function of the world in `snap`
+        (its reach_target_* fields are not read), computed by the Drake feature system.
+        Reaching: the sampled target, `fixed_*`."""
         return fixed_position, fixed_rotation
 
     # --- one step -----------------------------------------------------------------------------

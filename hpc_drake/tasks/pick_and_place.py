@@ -39,10 +39,10 @@ class PickAndPlaceTask(Task):
                             box_position=np.array([*sample_box_xy(rng), scene.BOX_REST_Z]),
                             destination=sample_destination(rng))
 
-    def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
-        if is_lifted(object_position, touch):
-            return place_target(destination)
-        return pregrasp_target(object_position)
+    def reach_target(self, snap, fixed_position, fixed_rotation):
+        if is_lifted(snap.object_position, snap.touch):
+            return place_target(snap)
+        return pregrasp_target(snap.object_position)
 
     def potential(self, snap) -> float:
         distance = float(np.linalg.norm(snap.object_position - snap.destination))

@@ -27,5 +27,5 @@ class PickingTask(GraspingTask):
     start_tilt = MAX_TILT
     dense_scale = DENSE_SCALE
 
-    def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
-        return pregrasp_target(object_position)
+    def reach_target(self, snap, fixed_position, fixed_rotation):
+        return pregrasp_target(snap.object_position)

@@ -1,5 +1,11 @@
 """Placing (level 2, reaching + releasing): releasing from farther away; sparse reward.
 
+The start: the box held anywhere on the way from the box region to the destination, at any
+carrying height from just off the table up -- which covers every state a pick leaves behind,
+so the placing compound works as pick-and-place's second stage. (The first version started
+15-30 cm from the destination and 4+ cm above it; after a pick the box is 25-45 cm away and
+2-6 cm off the table, and the level-3 meta-policy learned nothing over it.)
+
 Its reaching target is rule-based: the ee pose holding the box PLACE_CLEARANCE above the
 destination.
 """
@@ -8,19 +14,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpc_drake.tasks.base import R_DOWN, grasp_ee_position, sample_destination, sample_in_ball
+from hpc_drake.robot import scene
+from hpc_drake.tasks.base import R_DOWN, grasp_ee_position, held_offset, sample_box_xy, sample_destination
 from hpc_drake.tasks.releasing import ReleasingTask
 from hpc_drake.tasks.spec import get_task
 
 MAX_STEPS = 200
-START_RADIUS_LOW, START_RADIUS_HIGH = 0.15, 0.30  # m, box centre from the destination
-START_MIN_HEIGHT = 0.04  # m, box centre above the destination at the start
+# Start: box xy = a box-region sample moved a fraction in [0, START_MAX_FRACTION] of the way
+# to the destination (so at least ~10 cm from it); box centre START_HEIGHT_LOW..HIGH above
+# its resting height
+START_MAX_FRACTION = 0.75
+START_HEIGHT_LOW, START_HEIGHT_HIGH = 0.015, 0.12  # m
 MAX_TILT = 0.3  # rad
 PLACE_CLEARANCE = 0.01  # m
 
 
-def place_target(destination):
-    return grasp_ee_position(np.asarray(destination) + [0.0, 0.0, PLACE_CLEARANCE]), R_DOWN
+def place_target(snap):
+    """The ee pose (pointing down) that holds the box PLACE_CLEARANCE above the destination,
+    with the box where it sits in the hand now (base.held_offset)."""
+    box = np.asarray(snap.destination) + [0.0, 0.0, PLACE_CLEARANCE]
+    return grasp_ee_position(box, R_DOWN, held_offset(snap)), R_DOWN
 
 
 class PlacingTask(ReleasingTask):
@@ -29,9 +42,11 @@ class PlacingTask(ReleasingTask):
 
     def sample_start(self, rng):
         destination = sample_destination(rng)
-        box = sample_in_ball(destination, START_RADIUS_LOW, START_RADIUS_HIGH, rng,
-                             z_min=destination[2] + START_MIN_HEIGHT)
+        fraction = rng.uniform(0.0, START_MAX_FRACTION)
+        xy = (1 - fraction) * sample_box_xy(rng) + fraction * destination[:2]
+        z = scene.BOX_REST_Z + rng.uniform(START_HEIGHT_LOW, START_HEIGHT_HIGH)
+        box = np.array([*xy, z])
         return self.held_start(box, destination, rng, MAX_TILT)
 
-    def reach_target(self, object_position, destination, touch, fixed_position, fixed_rotation):
-        return place_target(destination)
+    def reach_target(self, snap, fixed_position, fixed_rotation):
+        return place_target(snap)

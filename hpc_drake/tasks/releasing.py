@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hpc_drake.robot import scene
+from hpc_drake.robot.grasp import GRASP_POINT_IN_EE
 from hpc_drake.tasks.base import (R_DOWN, EpisodeStart, StepOutcome, Task, grasp_ee_position,
                                   random_rotation_near, sample_destination)
 from hpc_drake.tasks.spec import get_task
@@ -14,6 +15,10 @@ MAX_STEPS = 100
 START_XY = 0.03
 START_Z_LOW, START_Z_HIGH = 0.0, 0.04
 MAX_TILT = 0.15  # rad
+# Where the box sits in the hand at the start, off the nominal grasp point (ee frame): along
+# the finger pads (x) and deeper into the hand (z), as the trained grasping primitive leaves it
+# (measured over 10 picks: x -2..+2.3 cm, z -1..+2 cm)
+HELD_OFFSET_LOW, HELD_OFFSET_HIGH = (-0.02, 0.0, -0.01), (0.02, 0.0, 0.02)  # m
 SUCCESS_XY = 0.04  # m: box within this of the destination in xy ...
 REST_SPEED = 0.05  # m/s: ... at rest ...
 REST_HEIGHT = 0.01  # m: ... standing on the table (centre within this of its resting height)
@@ -41,10 +46,11 @@ def misplaced(snap) -> bool:
                               and destination_xy_error(snap) >= SUCCESS_XY))
 
 
-def held_ee_pose(box_position, rng, max_tilt):
-    """An ee pose (position, rotation) that holds the box centre at `box_position`."""
+def held_ee_pose(box_position, offset, rng, max_tilt):
+    """An ee pose (position, rotation) that holds the box centre at `box_position`, `offset`
+    off the nominal grasp point."""
     rotation = random_rotation_near(R_DOWN, max_tilt, rng)
-    return grasp_ee_position(box_position, rotation), rotation
+    return grasp_ee_position(box_position, rotation, np.asarray(GRASP_POINT_IN_EE) + offset), rotation
 
 
 class ReleasingTask(Task):
@@ -59,9 +65,10 @@ class ReleasingTask(Task):
 
     @staticmethod
     def held_start(box, destination, rng, max_tilt):
-        ee, rotation = held_ee_pose(box, rng, max_tilt)
+        offset = rng.uniform(HELD_OFFSET_LOW, HELD_OFFSET_HIGH)
+        ee, rotation = held_ee_pose(box, offset, rng, max_tilt)
         return EpisodeStart(ee_position=ee, ee_rotation=rotation, box_position=box,
-                            destination=destination, box_held=True)
+                            destination=destination, box_held=True, held_offset=offset)
 
     def potential(self, snap) -> float:
         return -SHAPING_SCALE * float(np.linalg.norm(snap.object_position - snap.destination))
