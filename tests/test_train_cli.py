@@ -211,3 +211,21 @@ def test_resume_refuses_a_different_config(config_path, tmp_path):
         train.train_from_args(_parse(train, [config_path, "--out", run, "--resume"]))
     with pytest.raises(FileExistsError):  # and a fresh run does not clobber an existing one
         train.train_from_args(_parse(train, [config_path, "--out", run]))
+
+
+@pytest.mark.filterwarnings("error")
+def test_held_warmup_actions_come_in_blocks_and_resume_mid_block(tmp_path):
+    """warmup_hold_steps = 7: warm-up actions change every 7 steps of an episode; a run stopped
+    in the middle of a block resumes to the same buffer as a straight run."""
+    config = tmp_path / "held.toml"
+    config.write_text(SMALL.replace("warmup_steps = 50", "warmup_steps = 300\nwarmup_hold_steps = 7"))
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    assert _train([config, "--out", straight, "--steps", 300]) == 0
+    assert _train([config, "--out", resumed]) == 0  # stops at 250: 50 steps into episode 2
+    assert _train([config, "--out", resumed, "--resume", "--steps", 300]) == 0
+    a, b = _state(straight), _state(resumed)
+    _assert_same_tensors(a["buffer"], b["buffer"], "buffer")
+    actions = a["buffer"]["data"]["action"][:200]  # the first episode (200 steps)
+    blocks = [actions[i:i + 7] for i in range(0, 200, 7)]
+    assert all(np.all(block == block[0]) for block in blocks)
+    assert not np.array_equal(blocks[0][0], blocks[1][0])

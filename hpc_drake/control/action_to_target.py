@@ -113,7 +113,7 @@ class ActionToTarget(Diagram):
     """Policy action -> ee target pose and ramped gripper command; see the module docstring."""
 
     def __init__(self, action_size: int = 7, policy_period: float = POLICY_PERIOD,
-                 gripper_substeps: int = 25, finger_range=scene.FINGER_RANGE):
+                 gripper_substeps: int = 25, finger_range=(scene.FINGER_RANGE[0], scene.FINGER_COMMAND_MAX)):
         super().__init__()
         if action_size not in (6, 7):
             raise ValueError(f"action_size must be 6 (pose only) or 7 (pose + gripper), got {action_size}")

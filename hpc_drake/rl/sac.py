@@ -71,6 +71,7 @@ class SACConfig:
     target_entropy: float | None = None  # None: -act_dim
     updates_per_step: float = 1.0  # gradient steps per env step (UTD); fractions accumulate
     warmup_steps: int = 1000  # uniform random actions, no updates, before learning starts
+    warmup_hold_steps: int = 1  # each warm-up action is held this many steps (temporally extended exploration)
     n_step: int = 1
     normalize_obs: bool = False  # freeze warm-up obs mean/std into the networks
 
@@ -94,6 +95,7 @@ def _check_common(cfg) -> None:
     need(0.0 < cfg.tau <= 1.0, "tau", "in (0, 1]")
     need(cfg.updates_per_step >= 0, "updates_per_step", ">= 0")
     need(cfg.warmup_steps >= 0, "warmup_steps", ">= 0")
+    need(isinstance(cfg.warmup_hold_steps, int) and cfg.warmup_hold_steps >= 1, "warmup_hold_steps", "an integer >= 1")
     need(cfg.n_step >= 1, "n_step", ">= 1")
 
 

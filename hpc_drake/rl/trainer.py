@@ -155,7 +155,12 @@ class Trainer:
         if self.obs is None:
             self._start_episode()
         if self.env_steps < algo.warmup_steps:
-            action = self.agent.random_action(self.rng)
+            # a fresh random action every warmup_hold_steps steps of the episode, else the last
+            # one again (derived from the episode's actions, so a resumed run does the same)
+            if self.episode_length % algo.warmup_hold_steps == 0:
+                action = self.agent.random_action(self.rng)
+            else:
+                action = self.episode_actions[-1]
         else:
             action = self.agent.act(self.obs, deterministic=False)
         next_obs, reward, terminated, truncated, info = self.env.step(self.action_map(action))

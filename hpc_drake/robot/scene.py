@@ -48,3 +48,7 @@ READY_Q_SEED = (0.0, 0.5, 2.5, 0.0, 0.0, 0.0)  # IK seed that selects the elbow-
 
 # --- fingers -----------------------------------------------------------------------------------
 FINGER_RANGE = (0.0, 2.0)  # rad, joint limits of the model
+# The finger angle COMMAND (the gripper action integrates into it) stops short of the joint
+# limit: the fingers touch the box at 0.62 rad, and a command far past that squeezes so hard
+# (kp x 1.4 rad) that the box squirts out of the three-finger grip when carried fast.
+FINGER_COMMAND_MAX = 1.0  # rad

@@ -175,7 +175,7 @@ class Workcell:
 
 # The gripper command that squeezes a held box: past the contact angle, so the finger PD
 # squeezes in proportion to how far it is past contact (a soft spring, see models/jaco2).
-HOLD_FINGER_COMMAND = min(FINGER_CONTACT_ANGLE + 0.3, scene.FINGER_RANGE[1])
+HOLD_FINGER_COMMAND = min(FINGER_CONTACT_ANGLE + 0.3, scene.FINGER_COMMAND_MAX)
 
 
 def _zero_velocity():

@@ -17,8 +17,8 @@ START_Z_LOW, START_Z_HIGH = 0.0, 0.04
 MAX_TILT = 0.15  # rad
 # Where the box sits in the hand at the start, off the nominal grasp point (ee frame): along
 # the finger pads (x) and deeper into the hand (z), as the trained grasping primitive leaves it
-# (measured over 10 picks: x -2..+2.3 cm, z -1..+2 cm)
-HELD_OFFSET_LOW, HELD_OFFSET_HIGH = (-0.02, 0.0, -0.01), (0.02, 0.0, 0.02)  # m
+# (measured over 20 picks: x -2..+2 cm, z -1..+3 cm)
+HELD_OFFSET_LOW, HELD_OFFSET_HIGH = (-0.02, 0.0, -0.01), (0.02, 0.0, 0.03)  # m
 SUCCESS_XY = 0.04  # m: box within this of the destination in xy ...
 REST_SPEED = 0.05  # m/s: ... at rest ...
 REST_HEIGHT = 0.01  # m: ... standing on the table (centre within this of its resting height)
