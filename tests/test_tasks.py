@@ -123,22 +123,25 @@ def test_reach_target_rules(name):
     task = make_task(name)
     p, R = task.reach_target(snap(), np.zeros(3), np.eye(3))
     np.testing.assert_array_equal(R, R_DOWN)
-    if name == "placing":
-        np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
+    if name == "placing":  # the box 0.39 m from the destination: carried 6 cm higher
+        np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01 + 0.06]))
+        over = snap(box=DEST + [0.04, 0.0, 0.05])  # 4 cm off: 0.5 x 4 cm higher
+        np.testing.assert_allclose(task.reach_target(over, np.zeros(3), np.eye(3))[0],
+                                   grasp_ee_position(DEST + [0, 0, 0.01 + 0.02]))
     else:  # the pre-grasp pose 12 cm above the grasp
         np.testing.assert_allclose(p, grasp_ee_position(BOX) + [0, 0, 0.12])
     if name == "pick_and_place":  # once the box is in the hand and off the table: the place pose
         lifted = BOX + [0, 0, 0.05]
         p, _ = task.reach_target(snap(ee=grasp_ee_position(lifted), box=lifted, touch=True),
                                  np.zeros(3), np.eye(3))
-        np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
+        np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.07]))
 
 
 def test_place_target_follows_the_box_in_the_hand():
     """A real grasp holds the box off the nominal point: the place pose carries that offset, so
     the box (not the nominal grasp point) ends 1 cm above the destination."""
     task = make_task("placing")
-    box = np.array([0.6, 0.1, 0.08])
+    box = DEST + [0.0, 0.0, 0.03]  # right above the destination: no carry rise
     off = np.array([0.02, 0.0, 0.015])  # in the ee frame
     ee = grasp_ee_position(box, R_DOWN) - R_DOWN @ off
     p, _ = task.reach_target(snap(ee=ee, box=box, touch=True), np.zeros(3), np.eye(3))

@@ -27,12 +27,19 @@ START_MAX_FRACTION = 0.75
 START_HEIGHT_LOW, START_HEIGHT_HIGH = 0.015, 0.12  # m
 MAX_TILT = 0.3  # rad
 PLACE_CLEARANCE = 0.01  # m
+# Far from the destination the place pose is higher: CARRY_SLOPE x the box's xy distance to
+# the destination, up to CARRY_RISE. The box comes in from above instead of along a straight
+# line that (with the momentum a pick leaves) dragged it over the table short of the destination.
+CARRY_SLOPE, CARRY_RISE = 0.5, 0.06  # -, m
 
 
 def place_target(snap):
-    """The ee pose (pointing down) that holds the box PLACE_CLEARANCE above the destination,
-    with the box where it sits in the hand now (base.held_offset)."""
-    box = np.asarray(snap.destination) + [0.0, 0.0, PLACE_CLEARANCE]
+    """The ee pose (pointing down) that holds the box PLACE_CLEARANCE above the destination
+    (higher while far from it), with the box where it sits in the hand now (base.held_offset)."""
+    destination = np.asarray(snap.destination, dtype=float)
+    distance = float(np.linalg.norm(np.asarray(snap.object_position)[:2] - destination[:2]))
+    rise = PLACE_CLEARANCE + min(CARRY_RISE, CARRY_SLOPE * distance)
+    box = destination + [0.0, 0.0, rise]
     return grasp_ee_position(box, R_DOWN, held_offset(snap)), R_DOWN
 
 
