@@ -1,14 +1,25 @@
-"""Env speed: steps/s of every env id in each mode, against the bare station. Single thread.
+"""Env speed: steps/s of every env id in each mode, against the same physics on the bare station.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/env_speed.py [--steps 400] [--repeats 3]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/env_speed.py [--steps 400] [--repeats 3] [--only meta]
 
 For each (id, mode) it resets once, then times `--steps` env steps with random actions
 (flat: uniform in [-1, 1]; meta: uniform weights, scripted primitives, sampled composition),
 resetting whenever an episode ends (resets are timed too). Prints steps/s (best of the
-repeats), the real-time factor (50 ms per step), and the ratio of the env's cost per step to
-the bare station (plant + OSC + gripper + ActionToTarget, zero action) stepping the same
-simulated time: everything above 1.0 is the env's overhead (features, primitives,
-composition, task, gym checks).
+repeats), the real-time factor (50 ms per step), and the env's overhead: its cost per step
+over the cost of the bare station (hpc_drake.control.station.build_station: plant + OSC +
+gripper + ActionToTarget) simulating the SAME trajectory.
+
+The fair baseline (why a replay). The workcell's cost depends on what happens in it: contact
+(fingers on the box, the box held or on the table) costs the SAP solver far more than free
+motion, and an idle station (zero action, the box never touched) is the cheapest case. So
+one untimed run of the env records, for its whole run, the arguments of every
+`Station.reset`, the action ActionToTarget latched at every policy tick and when (in meta
+mode the composed controller's output), and the time each episode ended. The bare station
+then replays exactly that: the same resets, the same actions at the same ticks, so its plant goes through the same states and contacts
+(checked: the replay's plant state must equal the env's, bit for bit, at every reset and at
+the end). Everything the env costs beyond that replay is its overhead: features, primitives,
+composition, meta-policy inputs, task rewards, IK at resets, gym checks. Target: <= 1.25x.
+The idle station (zero action) is printed too, for reference only.
 """
 
 from __future__ import annotations
@@ -16,6 +27,8 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -24,6 +37,7 @@ import numpy as np  # noqa: E402
 from pydrake.systems.analysis import Simulator  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
+from hpc_drake.control.action_to_target import ActionLatch  # noqa: E402
 from hpc_drake.control.station import build_station  # noqa: E402
 from hpc_drake.envs import ENV_IDS  # noqa: E402
 
@@ -31,7 +45,118 @@ POLICY_STEP = 0.05
 META_IDS = ("hpc_drake/Picking-v0", "hpc_drake/Placing-v0", "hpc_drake/PickAndPlace-v0")
 
 
-def station_seconds_per_step(steps: int) -> float:
+def make_env(env_id: str, mode: str):
+    kwargs = {"mode": mode} if mode == "flat" else {"mode": mode, "primitives": "scripted"}
+    return gym.make(env_id, **kwargs)
+
+
+def run_env(env, steps: int) -> None:
+    """The timed workload: one seeded reset, then `steps` random steps (resets included)."""
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    for _ in range(steps):
+        action = rng.uniform(env.action_space.low, env.action_space.high)
+        *_, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+
+
+def env_seconds_per_step(env_id: str, mode: str, steps: int) -> float:
+    env = make_env(env_id, mode)
+    start = time.perf_counter()
+    run_env(env, steps)
+    return (time.perf_counter() - start) / steps
+
+
+# ---- the fair baseline: replay the env's trajectory on the bare station ---------------------
+@dataclass
+class Recording:
+    action_size: int
+    time_step: float = 0.0
+    # ("reset", Station.reset kwargs), ("tick", time, latched action), ("end", time), in order
+    events: list = field(default_factory=list)
+    plant_states: list = field(default_factory=list)  # at every "end"
+
+
+@contextmanager
+def recording_latched_actions(events: list):
+    """While active, every ActionLatch built records (time, action) at each tick it latches."""
+    original = ActionLatch._update
+
+    def update(self, context, discrete_state):
+        events.append(("tick", context.get_time(), np.array(self._action_port.Eval(context))))
+        original(self, context, discrete_state)
+
+    ActionLatch._update = update  # bound when a latch declares its event: patch before building
+    try:
+        yield
+    finally:
+        ActionLatch._update = original
+
+
+def record(env_id: str, mode: str, steps: int) -> Recording:
+    """Run the timed workload once, untimed, recording what the station went through."""
+    recording = Recording(action_size=0)
+    with recording_latched_actions(recording.events):
+        env = make_env(env_id, mode)
+    inner = env.unwrapped
+    recording.action_size, recording.time_step = inner.spec_task.action_dim, inner.station.time_step
+    env_reset, station_reset = inner.reset, inner.station.reset
+
+    def end_episode():
+        recording.events.append(("end", inner.context.get_time()))
+        recording.plant_states.append(inner._plant_context.get_discrete_state_vector().value().copy())
+
+    def reset(**kwargs):  # the env's: note where the last episode ended, first
+        if recording.events:
+            end_episode()
+        return env_reset(**kwargs)
+
+    def reset_station(root_context, **kwargs):
+        recording.events.append(("reset", kwargs))
+        station_reset(root_context, **kwargs)
+
+    inner.reset, inner.station.reset = reset, reset_station
+    run_env(env, steps)
+    end_episode()
+    return recording
+
+
+def replay_seconds_per_step(recording: Recording, steps: int) -> tuple[float, bool]:
+    """(seconds per env step, whether the replay's plant states equal the env's).
+
+    Each recorded action is fixed just before its tick and the simulator stops half a plant
+    step after it (no event lies in between), so every tick latches its own action however
+    the env's step boundaries fall relative to the ticks.
+    """
+    diagram, station = build_station(action_size=recording.action_size)
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    default = context.Clone()
+    action_port = diagram.GetInputPort("action")
+    plant_context = station.plant_context(context)
+    states = []
+    start = time.perf_counter()
+    for kind, *values in recording.events:
+        if kind == "reset":  # as HpcTaskEnv.reset does
+            context.SetTimeStateAndParametersFrom(default)
+            station.reset(context, **values[0])
+            simulator.Initialize()
+        elif kind == "tick":
+            tick_time, action = values
+            action_port.FixValue(context, action)
+            simulator.AdvanceTo(tick_time + recording.time_step / 2)
+        else:  # "end": on to where the env stopped
+            if values[0] > context.get_time():
+                simulator.AdvanceTo(values[0])
+            states.append(plant_context.get_discrete_state_vector().value().copy())
+    seconds = (time.perf_counter() - start) / steps
+    same = len(states) == len(recording.plant_states) and all(
+        np.array_equal(a, b) for a, b in zip(states, recording.plant_states))
+    return seconds, same
+
+
+def idle_station_seconds_per_step(steps: int) -> float:
     diagram, _ = build_station()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -42,34 +167,30 @@ def station_seconds_per_step(steps: int) -> float:
     return (time.perf_counter() - start) / steps
 
 
-def env_seconds_per_step(env_id: str, mode: str, steps: int) -> float:
-    kwargs = {"mode": mode} if mode == "flat" else {"mode": mode, "primitives": "scripted"}
-    env = gym.make(env_id, **kwargs)
-    rng = np.random.default_rng(0)
-    env.reset(seed=0)
-    start = time.perf_counter()
-    for _ in range(steps):
-        action = rng.uniform(env.action_space.low, env.action_space.high)
-        *_, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset()
-    return (time.perf_counter() - start) / steps
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--only", default="", help="run the cases whose 'id mode' contains this")
     args = parser.parse_args()
 
-    station = min(station_seconds_per_step(args.steps) for _ in range(args.repeats))
-    print(f"bare station: {1 / station:7.1f} steps/s  ({1e3 * station:.2f} ms per 50 ms step, "
-          f"{POLICY_STEP / station:.1f}x real time)")
-    print(f"{'env id':30s} {'mode':5s} {'steps/s':>8s} {'x real time':>11s} {'/ station':>9s}")
+    idle = min(idle_station_seconds_per_step(args.steps) for _ in range(args.repeats))
+    print(f"idle station (zero action, box untouched; reference only): {1 / idle:7.1f} steps/s "
+          f"({1e3 * idle:.2f} ms per 50 ms step)")
+    print(f"{'env id':30s} {'mode':5s} {'steps/s':>8s} {'x real time':>11s} {'ms/step':>8s} "
+          f"{'replay ms':>9s} {'/ replay':>8s}  replay exact")
     cases = [(env_id, "flat") for env_id in ENV_IDS] + [(env_id, "meta") for env_id in META_IDS]
     for env_id, mode in cases:
-        cost = min(env_seconds_per_step(env_id, mode, args.steps) for _ in range(args.repeats))
-        print(f"{env_id:30s} {mode:5s} {1 / cost:8.1f} {POLICY_STEP / cost:11.1f} {cost / station:9.2f}")
+        if args.only and args.only not in f"{env_id} {mode}":
+            continue
+        recording = record(env_id, mode, args.steps)
+        replay, cost, exact = np.inf, np.inf, True
+        for _ in range(args.repeats):  # interleaved, so both see the same machine load
+            seconds, same = replay_seconds_per_step(recording, args.steps)
+            replay, exact = min(replay, seconds), exact and same
+            cost = min(cost, env_seconds_per_step(env_id, mode, args.steps))
+        print(f"{env_id:30s} {mode:5s} {1 / cost:8.1f} {POLICY_STEP / cost:11.1f} {1e3 * cost:8.2f} "
+              f"{1e3 * replay:9.2f} {cost / replay:8.2f}  {'yes' if exact else 'NO'}")
 
 
 if __name__ == "__main__":
