@@ -20,6 +20,10 @@ then replays exactly that: the same resets, the same actions at the same ticks, 
 the end). Everything the env costs beyond that replay is its overhead: features, primitives,
 composition, meta-policy inputs, task rewards, IK at resets, gym checks. Target: <= 1.25x.
 The idle station (zero action) is printed too, for reference only.
+
+Times are this process's CPU time (time.process_time, single-threaded), so other load on
+the machine does not count; each figure is the best of the repeats, env and replay
+interleaved.
 """
 
 from __future__ import annotations
@@ -63,9 +67,9 @@ def run_env(env, steps: int) -> None:
 
 def env_seconds_per_step(env_id: str, mode: str, steps: int) -> float:
     env = make_env(env_id, mode)
-    start = time.perf_counter()
+    start = time.process_time()
     run_env(env, steps)
-    return (time.perf_counter() - start) / steps
+    return (time.process_time() - start) / steps
 
 
 # ---- the fair baseline: replay the env's trajectory on the bare station ---------------------
@@ -136,7 +140,7 @@ def replay_seconds_per_step(recording: Recording, steps: int) -> tuple[float, bo
     action_port = diagram.GetInputPort("action")
     plant_context = station.plant_context(context)
     states = []
-    start = time.perf_counter()
+    start = time.process_time()
     for kind, *values in recording.events:
         if kind == "reset":  # as HpcTaskEnv.reset does
             context.SetTimeStateAndParametersFrom(default)
@@ -150,7 +154,7 @@ def replay_seconds_per_step(recording: Recording, steps: int) -> tuple[float, bo
             if values[0] > context.get_time():
                 simulator.AdvanceTo(values[0])
             states.append(plant_context.get_discrete_state_vector().value().copy())
-    seconds = (time.perf_counter() - start) / steps
+    seconds = (time.process_time() - start) / steps
     same = len(states) == len(recording.plant_states) and all(
         np.array_equal(a, b) for a, b in zip(states, recording.plant_states))
     return seconds, same
@@ -162,9 +166,9 @@ def idle_station_seconds_per_step(steps: int) -> float:
     context = simulator.get_mutable_context()
     diagram.GetInputPort("action").FixValue(context, np.zeros(7))
     simulator.Initialize()
-    start = time.perf_counter()
+    start = time.process_time()
     simulator.AdvanceTo(steps * POLICY_STEP)
-    return (time.perf_counter() - start) / steps
+    return (time.process_time() - start) / steps
 
 
 def main() -> None:

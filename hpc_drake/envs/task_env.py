@@ -19,6 +19,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Multiplexer, ZeroOrderHold
 
 from hpc_drake.composition import RULES
 from hpc_drake.control.station import DEFAULT_CONTROLLER_PERIOD, add_station
@@ -101,6 +102,7 @@ class HpcTaskEnv(gym.Env):
                             controller.GetInputPort("observation"))
             builder.Connect(controller.GetOutputPort("action"), st.action_input)
             builder.ExportInput(controller.GetInputPort("weights"), "weights")
+            self._info_hold = self._hold_controller_info(builder, controller, st.policy_period)
         self.visualizer = self.meshcat = None
         if meshcat is not None and meshcat is not False:
             from pydrake.geometry import MeshcatVisualizer, StartMeshcat
@@ -121,6 +123,8 @@ class HpcTaskEnv(gym.Env):
         self._default_context = self.context.Clone()
         self._plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self._features_context = features.GetMyMutableContextFromRoot(self.context)
+        if self.controller is not None:
+            self._info_hold_context = self._info_hold.GetMyContextFromRoot(self.context)
         self._input = self.diagram.GetInputPort("action" if self.mode == "flat" else "weights")
         self._observation_port = self.diagram.GetOutputPort("observation")
         self._snapshot_port = features.GetOutputPort("snapshot")
@@ -166,9 +170,9 @@ class HpcTaskEnv(gym.Env):
         """
         action = self._validate_action(action)
         self._input.FixValue(self.context, action)
-        info = self._controller_info(action) if self.controller is not None else {}
+        info = {"weights": action / action.sum()} if self.controller is not None else {}
         reward = 0.0
-        for _ in range(self.decision_interval):
+        for k in range(self.decision_interval):
             self._steps += 1
             try:
                 self.simulator.AdvanceTo(self.context.get_time() + self.station.policy_period)
@@ -178,6 +182,8 @@ class HpcTaskEnv(gym.Env):
             except RuntimeError as error:  # a failed simulation ends the episode, never the caller
                 info.update(is_success=False, sim_error=str(error))
                 return np.zeros(self.observation_space.shape), reward, False, True, info
+            if k == 0 and self.controller is not None:
+                info.update(self._controller_info())
             outcome = self.task.step(self._snapshot_port.Eval(self._features_context))
             reward += outcome.reward
             truncated = not outcome.terminated and self._steps >= self.max_episode_steps
@@ -237,15 +243,33 @@ class HpcTaskEnv(gym.Env):
             raise ValueError(f"{self.spec_task.name} (meta): the weights must not all be zero, got {action}")
         return action
 
-    def _controller_info(self, weights) -> dict:
-        """What the controller applies in this step: weights, composed Gaussian, child weights."""
-        ctx = self.controller.GetMyContextFromRoot(self.context)
-        info = {"weights": weights / weights.sum()}
-        for i in range(self.controller.num_output_ports()):
-            port = self.controller.get_output_port(i)
-            if port.get_name() in ("action_mean", "action_std") or port.get_name().endswith("_weights"):
-                info[port.get_name()] = np.array(port.Eval(ctx))
-        return info
+    def _hold_controller_info(self, builder, controller, policy_period: float):
+        """A zero-order hold (C++) of the controller's composed Gaussian and child weights,
+        sampled at every policy tick together with the action latch, so from the same cached
+        evaluation: `info` reports what the latch applied, and the controller runs once a step.
+
+        Why not read the ports before the step: at a tick the plant steps first (its sampled
+        output ports make its step an unrestricted update, handled before the discrete ones),
+        so the latch evaluates the controller on the state one plant step later than the
+        observation the env returned: reading before the step evaluated it a second time.
+        """
+        ports = [controller.get_output_port(i) for i in range(controller.num_output_ports())]
+        ports = [p for p in ports
+                 if p.get_name() in ("action_mean", "action_std") or p.get_name().endswith("_weights")]
+        sizes = [p.size() for p in ports]
+        mux = builder.AddNamedSystem("controller_info_mux", Multiplexer(sizes))
+        for i, port in enumerate(ports):
+            builder.Connect(port, mux.get_input_port(i))
+        hold = builder.AddNamedSystem("controller_info_hold", ZeroOrderHold(policy_period, sum(sizes)))
+        builder.Connect(mux.get_output_port(0), hold.get_input_port())
+        ends = np.cumsum(sizes)
+        self._info_slices = [(p.get_name(), slice(end - size, end)) for p, size, end in zip(ports, sizes, ends)]
+        return hold
+
+    def _controller_info(self) -> dict:
+        """What the controller applied at this step's policy tick: composed Gaussian, child weights."""
+        held = self._info_hold.get_output_port().Eval(self._info_hold_context)
+        return {name: np.array(held[sl]) for name, sl in self._info_slices}
 
     def _seed_controller(self, seed: int) -> None:
         for system in self.controller.GetSystems():
