@@ -26,6 +26,10 @@ class TaskFeatures(LeafSystem):
         self._spec = task.spec
         self._context = workcell.plant.CreateDefaultContext()  # our own, for kinematics
         plant = workcell.plant
+        # The box and the destination marker are free bodies and the fingers are joints, so
+        # their features are read straight off the state (same numbers as the plant's
+        # kinematics queries, at a fraction of the cost): only the ee pose needs kinematics.
+        self._nq = plant.num_positions()
         self._state_port = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities())
         self._contact_port = self.DeclareAbstractInputPort(
@@ -55,24 +59,31 @@ class TaskFeatures(LeafSystem):
 
     def _calc_snapshot(self, context, output):
         wc, pc = self._wc, self._context
-        wc.plant.SetPositionsAndVelocities(pc, self._state_port.Eval(context))
+        x = self._state_port.Eval(context)
+        q, v = x[:self._nq], x[self._nq:]
+        wc.plant.SetPositions(pc, q)  # the ee pose is the one feature that needs kinematics
         ee_p, ee_R = wc.ee_pose(pc)
-        box_p, _ = wc.box_pose(pc)
-        destination = wc.destination(pc)
         target = context.get_numeric_parameter(self._target_index).get_value()
         touch = bodies_touch(self._contact_port.Eval(context), wc.box_body.index(),
                              wc.hand_bodies)
         fixed_p, fixed_R = target[:3], target[3:].reshape(3, 3)
+        fingers = wc.plant.GetPositionsFromArray(wc.hand, q)
         snap = Snapshot(
             touch=touch,
-            ee_position=ee_p, ee_rotation=ee_R, finger_angle=wc.finger_angle(pc),
-            object_position=box_p, object_velocity=wc.box_velocity(pc)[3:],
-            destination=destination,
+            ee_position=ee_p, ee_rotation=ee_R, finger_angle=float(fingers.sum() / fingers.size),
+            object_position=self._free_body_position(wc.box, q),
+            object_velocity=wc.plant.GetVelocitiesFromArray(wc.box, v)[3:],
+            destination=self._free_body_position(wc.destination_instance, q),
             reach_target_position=fixed_p, reach_target_rotation=fixed_R)
         reach_p, reach_R = self._task.reach_target(snap, fixed_p, fixed_R)
         snap.reach_target_position = np.asarray(reach_p, float)
         snap.reach_target_rotation = np.asarray(reach_R, float)
         output.set_value(snap)
+
+    def _free_body_position(self, instance, q) -> np.ndarray:
+        """The world position of a free body (the one body of `instance`), read straight off q:
+        its floating joint's positions are [quaternion (4), position in world (3)]."""
+        return self._wc.plant.GetPositionsFromArray(instance, q)[4:]
 
     def _calc_observation(self, context, output):
         output.SetFromVector(observation(self._spec, self._snapshot_port.Eval(context)))
