@@ -9,8 +9,8 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
     """World-frame rotation vector w with exp([w]x) R = R_target."""
-    return RotationMatrix(R_target @ R.T).ToAngleAxis().angle() * \
-        RotationMatrix(R_target @ R.T).ToAngleAxis().axis()
+    angle_axis = RotationMatrix(R_target @ R.T).ToAngleAxis()
+    return angle_axis.angle() * angle_axis.axis()
 
 
 def solve_ik(plant, context, arm, ee_frame, X_WE_target: RigidTransform, q0,
