@@ -15,9 +15,10 @@ motion, and an idle station (zero action, the box never touched) is the cheapest
 one untimed run of the env records, for its whole run, the arguments of every
 `Station.reset`, the action ActionToTarget latched at every policy tick and when (in meta
 mode the composed controller's output), and the time each episode ended. The bare station
-then replays exactly that: the same resets, the same actions at the same ticks, so its plant goes through the same states and contacts
-(checked: the replay's plant state must equal the env's, bit for bit, at every reset and at
-the end). Everything the env costs beyond that replay is its overhead: features, primitives,
+then replays exactly that (its resets timed too: Station.reset + Initialize, no IK): the same
+resets, the same actions at the same ticks, so its plant goes through the same states and
+contacts (checked: the replay's plant state must equal the env's, bit for bit, at the end of
+every episode: column "replay exact"). Everything the env costs beyond that replay is its overhead: features, primitives,
 composition, meta-policy inputs, task rewards, IK at resets, gym checks. Target: <= 1.25x.
 The idle station (zero action) is printed too, for reference only.
 
