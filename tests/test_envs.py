@@ -273,3 +273,27 @@ def test_decision_interval_holds_the_action_and_sums_the_reward():
     assert reward3 == pytest.approx(total)
     with pytest.raises(ValueError, match="decision_interval"):
         gym.make("hpc_drake/Grasping-v0", decision_interval=0)
+
+
+def test_every_step_latches_its_action_once_at_its_start(monkeypatch):
+    """Policy ticks at k x 50 ms exactly: adding 50 ms to the clock drifted in floating point,
+    and 120 of 400 steps then had their tick at their end (the action a step late)."""
+    from hpc_drake.control import action_to_target
+
+    ticks = []
+    update = action_to_target.ActionLatch._update
+
+    def recorded(self, context, discrete_state):
+        ticks.append(context.get_time())
+        return update(self, context, discrete_state)
+
+    monkeypatch.setattr(action_to_target.ActionLatch, "_update", recorded)
+    env = gym.make("hpc_drake/Releasing-v0").unwrapped  # held starts settle for 2 ticks first
+    env.reset(seed=0)
+    for _ in range(300):
+        start = env.context.get_time()
+        ticks.clear()
+        *_, terminated, truncated, _ = env.step(np.zeros(7))
+        assert ticks == [start], (start, ticks)
+        if terminated or truncated:
+            env.reset()

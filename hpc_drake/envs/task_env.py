@@ -175,7 +175,7 @@ class HpcTaskEnv(gym.Env):
         for k in range(self.decision_interval):
             self._steps += 1
             try:
-                self.simulator.AdvanceTo(self.context.get_time() + self.station.policy_period)
+                self.simulator.AdvanceTo(self._next_tick())
                 state = self._plant_context.get_discrete_state_vector().value()
                 if not np.all(np.isfinite(state)):
                     raise RuntimeError("non-finite plant state")
@@ -242,6 +242,13 @@ class HpcTaskEnv(gym.Env):
         if self.mode == "meta" and action.sum() <= 0:
             raise ValueError(f"{self.spec_task.name} (meta): the weights must not all be zero, got {action}")
         return action
+
+    def _next_tick(self) -> float:
+        """The next policy tick, computed as Drake computes its periodic event times (k x
+        period): adding the period to the current time drifts in floating point, and then a
+        step's tick fell just inside its end instead of at its start, delaying the action."""
+        period = self.station.policy_period
+        return (round(self.context.get_time() / period) + 1) * period
 
     def _hold_controller_info(self, builder, controller, policy_period: float):
         """A zero-order hold (C++) of the controller's composed Gaussian and child weights,
