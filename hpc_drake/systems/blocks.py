@@ -11,9 +11,10 @@ changes, so every pull is a cache hit and the policies run once per policy step.
 Why not a discrete state in every system: discrete updates that fire at the same instant all
 read the pre-update context, so a chain siever -> primitive -> composer of periodic systems
 would lag one policy step per link (three levels = several steps of delay). One latch at the
-entry has no such lag. Latency: a plant step that starts at the same instant as the latch reads
-the previous action (Drake evaluates all simultaneous discrete updates on the pre-update
-context), so a new action takes effect one plant step (2 ms) after its observation.
+entry has no such lag. Timing: the plant's step is an unrestricted update (its sampled output
+ports make it one), which Drake handles before the discrete updates of the same instant, so at a
+tick the plant steps first and the latch reads the observation one plant step (5 ms) after the
+one the env returned; the new action then acts from that instant on.
 
 ActionSquash's exploration noise is its discrete state, drawn from (seed, policy-step index)
 at the same events as the latch, so a sampled action is sampled once per policy step, is
