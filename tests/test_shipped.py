@@ -48,3 +48,31 @@ def test_shipped_policy_succeeds_in_two_of_three_episodes(task):
         successes += info["is_success"]
     assert successes >= 2, f"{task}: {successes}/3"
     assert json.loads((directory / "policy.json").read_text())["extra"]["env_kwargs"].get("deterministic", True)
+
+
+@pytest.mark.skipif("pick_and_place" not in SHIPPED, reason="no shipped level-3 meta-policy")
+def test_the_shipped_three_level_controller_loads_with_no_arguments():
+    """build_compound_controller("pick_and_place") = the shipped hierarchy: three levels, every
+    level's weights on the simplex."""
+    from hpc_drake.systems.compound import build_compound_controller
+
+    controller = build_compound_controller("pick_and_place")
+    names = {s.get_name() for s in controller.GetSystems()}
+    assert {"picking_controller", "placing_controller", "pick_and_place_meta_policy"} <= names
+    spec = get_task("pick_and_place")
+    obs = np.zeros(spec.observation_dim)
+    for name, sl in spec.feature_slices.items():
+        obs[sl] = {"ee_position": [0.45, 0.05, 0.3], "object_position": [0.65, 0.0, 0.03],
+                   "destination": [0.4, 0.3, 0.05], "reach_target_position": [0.65, 0.0, 0.15],
+                   }.get(name, [1, 0, 0, 0, -1, 0] if name.endswith("orientation") else np.zeros(sl.stop - sl.start))
+    from pydrake.systems.analysis import Simulator
+
+    simulator = Simulator(controller)  # the policy-step latch takes the observation at its events
+    context = simulator.get_mutable_context()
+    controller.GetInputPort("observation").FixValue(context, obs)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.1)
+    for port in ("weights", "picking_weights", "placing_weights"):
+        weights = controller.GetOutputPort(port).Eval(context)
+        assert weights.shape == (2,) and weights.sum() == pytest.approx(1.0) and (weights >= 0).all()
+    assert np.all(np.abs(controller.GetOutputPort("action").Eval(context)) <= 1.0)

@@ -123,11 +123,16 @@ def test_reach_target_rules(name):
     task = make_task(name)
     p, R = task.reach_target(snap(), np.zeros(3), np.eye(3))
     np.testing.assert_array_equal(R, R_DOWN)
+    def held(box):  # the box at the nominal grasp point
+        return snap(ee=grasp_ee_position(box), box=box, touch=True)
+
     if name == "placing":  # the box 0.39 m from the destination: carried 6 cm higher
+        p, _ = task.reach_target(held(BOX + [0, 0, 0.05]), np.zeros(3), np.eye(3))
         np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01 + 0.06]))
-        over = snap(box=DEST + [0.04, 0.0, 0.05])  # 4 cm off: 0.5 x 4 cm higher
-        np.testing.assert_allclose(task.reach_target(over, np.zeros(3), np.eye(3))[0],
-                                   grasp_ee_position(DEST + [0, 0, 0.01 + 0.02]))
+        for off, rise in ((0.04, 0.0), (0.09, 0.02)):  # 0.5 x the distance beyond 5 cm
+            over = held(DEST + [off, 0.0, 0.05])
+            np.testing.assert_allclose(task.reach_target(over, np.zeros(3), np.eye(3))[0],
+                                       grasp_ee_position(DEST + [0, 0, 0.01 + rise]))
     else:  # the pre-grasp pose 12 cm above the grasp
         np.testing.assert_allclose(p, grasp_ee_position(BOX) + [0, 0, 0.12])
     if name == "pick_and_place":  # once the box is in the hand and off the table: the place pose
@@ -146,9 +151,9 @@ def test_place_target_follows_the_box_in_the_hand():
     ee = grasp_ee_position(box, R_DOWN) - R_DOWN @ off
     p, _ = task.reach_target(snap(ee=ee, box=box, touch=True), np.zeros(3), np.eye(3))
     np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]) - R_DOWN @ off, atol=1e-12)
-    # not touched: the nominal grasp point; an implausible offset is capped at 4 cm
+    # the same once let go (no jump when the fingers open); an implausible offset is capped at 4 cm
     p, _ = task.reach_target(snap(ee=ee, box=box, touch=False), np.zeros(3), np.eye(3))
-    np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]))
+    np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]) - R_DOWN @ off, atol=1e-12)
     far = grasp_ee_position(box, R_DOWN) - R_DOWN @ np.array([0.3, 0.0, 0.0])
     p, _ = task.reach_target(snap(ee=far, box=box, touch=True), np.zeros(3), np.eye(3))
     np.testing.assert_allclose(p, grasp_ee_position(DEST + [0, 0, 0.01]) - R_DOWN @ [0.04, 0, 0], atol=1e-12)

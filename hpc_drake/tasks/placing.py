@@ -28,9 +28,10 @@ START_HEIGHT_LOW, START_HEIGHT_HIGH = 0.015, 0.12  # m
 MAX_TILT = 0.3  # rad
 PLACE_CLEARANCE = 0.01  # m
 # Far from the destination the place pose is higher: CARRY_SLOPE x the box's xy distance to
-# the destination, up to CARRY_RISE. The box comes in from above instead of along a straight
-# line that (with the momentum a pick leaves) dragged it over the table short of the destination.
-CARRY_SLOPE, CARRY_RISE = 0.5, 0.06  # -, m
+# the destination beyond CARRY_FLAT, up to CARRY_RISE. The box comes in from above instead of
+# along a straight line that (with the momentum a pick leaves) dragged it over the table short
+# of the destination; within CARRY_FLAT the pose is low, so the box is not let go from high up.
+CARRY_SLOPE, CARRY_RISE, CARRY_FLAT = 0.5, 0.06, 0.05  # -, m, m
 
 
 def place_target(snap):
@@ -38,7 +39,7 @@ def place_target(snap):
     (higher while far from it), with the box where it sits in the hand now (base.held_offset)."""
     destination = np.asarray(snap.destination, dtype=float)
     distance = float(np.linalg.norm(np.asarray(snap.object_position)[:2] - destination[:2]))
-    rise = PLACE_CLEARANCE + min(CARRY_RISE, CARRY_SLOPE * distance)
+    rise = PLACE_CLEARANCE + min(CARRY_RISE, CARRY_SLOPE * max(0.0, distance - CARRY_FLAT))
     box = destination + [0.0, 0.0, rise]
     return grasp_ee_position(box, R_DOWN, held_offset(snap)), R_DOWN
 
