@@ -2,12 +2,16 @@
 
     python -m hpc_drake.rl.publish RUN_DIR TASK [--which best|last] [--episodes 100]
         [--seed 100000] [--root training]
+    python -m hpc_drake.rl.publish --reevaluate TASK [...]   (no RUN_DIR)
 
 writes
     training/checkpoints/TASK/   the policy (policy.pt + policy.json, evaluation filled in)
     training/curves/TASK.csv     the run's progress.csv (one row per training episode)
     training/curves/TASK.png     return and success rate against env steps
     training/eval/TASK.json      the evaluation over EPISODES deterministic episodes
+`--reevaluate` evaluates the shipped checkpoint again in the env as the code now builds it
+(after a change to the env or the tasks) and rewrites only the evaluation (the JSON keeps its
+`run` and `which`, adds `reevaluated: true`).
 The evaluation seeds SEED .. SEED + EPISODES - 1 are held out: training episodes reset with
 seeds >= 2**30 and the periodic evaluations during training with seeds 0 .. eval_episodes.
 """
@@ -97,16 +101,45 @@ def publish(run_dir, task: str, which: str = "best", episodes: int = 100,
     return result
 
 
+def reevaluate(task: str, episodes: int = 100, seed: int = DEFAULT_SEED, root="training") -> dict:
+    root = Path(root)
+    checkpoint = root / "checkpoints" / task
+    if not (checkpoint / "policy.json").exists():
+        raise FileNotFoundError(f"{checkpoint}: no shipped policy (policy.json) to re-evaluate")
+    previous = root / "eval" / f"{task}.json"
+    provenance = {}
+    if previous.exists():
+        import json
+
+        old = json.loads(previous.read_text())
+        provenance = {k: old[k] for k in ("run", "which") if k in old}
+    result = evaluate_checkpoint(checkpoint, episodes=episodes, seed=seed)
+    result.update(provenance, checkpoint=str(checkpoint), reevaluated=True)
+    write_json(previous, result)
+    update_evaluation(checkpoint, {k: result[k] for k in
+                                   ("episodes", "seed", "success_rate", "mean_return", "mean_length")})
+    return result
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir")
+    parser.add_argument("run_dir", nargs="?", help="the run to ship (not with --reevaluate)")
     parser.add_argument("task")
+    parser.add_argument("--reevaluate", action="store_true",
+                        help="evaluate the shipped TASK checkpoint again; no run is copied")
     parser.add_argument("--which", choices=("best", "last"), default="best")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     parser.add_argument("--root", default="training")
     args = parser.parse_args(argv)
-    result = publish(args.run_dir, args.task, args.which, args.episodes, args.seed, args.root)
+    if args.reevaluate:
+        if args.run_dir is not None:
+            parser.error("--reevaluate takes TASK only, not RUN_DIR")
+        result = reevaluate(args.task, args.episodes, args.seed, args.root)
+    elif args.run_dir is None:
+        parser.error("RUN_DIR is required (or --reevaluate TASK)")
+    else:
+        result = publish(args.run_dir, args.task, args.which, args.episodes, args.seed, args.root)
     print(f"{args.task}: success {result['success_rate']:.2f} over {result['episodes']} episodes "
           f"(seeds {args.seed}..{args.seed + args.episodes - 1}), mean return {result['mean_return']:.1f}")
     return 0
