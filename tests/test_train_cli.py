@@ -229,3 +229,25 @@ def test_held_warmup_actions_come_in_blocks_and_resume_mid_block(tmp_path):
     blocks = [actions[i:i + 7] for i in range(0, 200, 7)]
     assert all(np.all(block == block[0]) for block in blocks)
     assert not np.array_equal(blocks[0][0], blocks[1][0])
+
+
+def test_publish_ships_a_run_and_reevaluate_rewrites_only_the_evaluation(config_path, tmp_path, capsys):
+    from hpc_drake.rl import publish
+
+    run, root = tmp_path / "run", tmp_path / "shipped"
+    assert _train([config_path, "--out", run, "--steps", 250]) == 0
+    assert publish.main([str(run), "pendulum", "--episodes", "2", "--root", str(root)]) == 0
+    for path in ("checkpoints/pendulum/policy.pt", "curves/pendulum.csv", "curves/pendulum.png", "eval/pendulum.json"):
+        assert (root / path).stat().st_size > 0, path
+    shipped = json.loads((root / "eval/pendulum.json").read_text())
+    assert shipped["run"] == str(run) and shipped["episodes"] == 2
+    assert publish.main(["pendulum", "--reevaluate", "--episodes", "3", "--root", str(root)]) == 0
+    again = json.loads((root / "eval/pendulum.json").read_text())
+    assert again["reevaluated"] and again["run"] == str(run) and again["episodes"] == 3
+    metadata = json.loads((root / "checkpoints/pendulum/policy.json").read_text())
+    assert metadata["evaluation"]["episodes"] == 3
+    with pytest.raises(FileNotFoundError, match="no shipped policy"):
+        publish.main(["reaching", "--reevaluate", "--root", str(root)])
+    with pytest.raises(SystemExit):
+        publish.main(["pendulum"])  # neither a run nor --reevaluate
+    capsys.readouterr()

@@ -140,7 +140,9 @@ def main(argv=None) -> int:
         parser.error("RUN_DIR is required (or --reevaluate TASK)")
     else:
         result = publish(args.run_dir, args.task, args.which, args.episodes, args.seed, args.root)
-    print(f"{args.task}: success {result['success_rate']:.2f} over {result['episodes']} episodes "
+    rate = result["success_rate"]  # None for an env without info["is_success"]
+    success = "n/a" if rate is None else f"{rate:.2f}"
+    print(f"{args.task}: success {success} over {result['episodes']} episodes "
           f"(seeds {args.seed}..{args.seed + args.episodes - 1}), mean return {result['mean_return']:.1f}")
     return 0
 
