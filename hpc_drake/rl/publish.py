@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import shutil
 import sys
@@ -109,8 +110,6 @@ def reevaluate(task: str, episodes: int = 100, seed: int = DEFAULT_SEED, root="t
     previous = root / "eval" / f"{task}.json"
     provenance = {}
     if previous.exists():
-        import json
-
         old = json.loads(previous.read_text())
         provenance = {k: old[k] for k in ("run", "which") if k in old}
     result = evaluate_checkpoint(checkpoint, episodes=episodes, seed=seed)
