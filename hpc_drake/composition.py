@@ -156,21 +156,32 @@ def compose(
     mu, s = np.concatenate(means, -1), np.concatenate(stds, -1)
     _check_values(bool(np.isfinite(mu).all()), bool(((s > 0) & (s < np.inf)).all()),
                   bool(((weights >= 0) & (weights < np.inf)).all()), bool((weights.sum(-1) > 0).all()))
+    return compose_arrays(mu, s, weights, key, action_dim, rule, pad_std)
+
+
+def compose_arrays(mu: np.ndarray, s: np.ndarray, weights: np.ndarray, action_indices, action_dim: int,
+                   rule: str = "hpc", pad_std: float = 100.0):
+    """compose()'s numpy arithmetic on inputs already checked: the primitives' means and stds
+    concatenated in primitive order (mu, s: (K,) or (B, K)), weights (P,) or (B, P), not
+    normalised, `action_indices` as a tuple of tuples (checked by compose). compose() checks
+    its inputs, then calls this; GaussianComposer calls it directly on every policy step and
+    falls back to compose() (for its error message) only when a cheap check of its inputs fails."""
+    owner, scatter, coverage, _ = _structure(action_indices, action_dim)
     w = weights / weights.sum(-1, keepdims=True)
     if rule == "binary":
-        w = np.eye(num)[np.argmax(w, -1)]
-    wk = w[..., owner]  # each concatenated dim's weight
-    precision = wk / (s * s)
+        w = np.eye(len(coverage))[np.argmax(w, -1)]
+    precision = w[..., owner] / (s * s)  # each concatenated dim's weight / variance
     numer, denom = (precision * mu) @ scatter, precision @ scatter
     if rule == "mcp":
         denom = denom + (w @ (1.0 - coverage)) / (pad_std * pad_std)
-        mean, var = numer / denom, 1.0 / denom
-    else:
-        covered_weight = w @ coverage  # W_j
-        ok = denom > 0
-        safe = np.where(ok, denom, 1.0)
-        mean = np.where(ok, covered_weight * numer / safe, 0.0)
-        var = np.where(ok, covered_weight / safe, 1.0)
+        return numer / denom, np.sqrt(1.0 / denom)
+    covered_weight = w @ coverage  # W_j
+    if (denom > 0).all():
+        return covered_weight * numer / denom, np.sqrt(covered_weight / denom)
+    ok = denom > 0
+    safe = np.where(ok, denom, 1.0)
+    mean = np.where(ok, covered_weight * numer / safe, 0.0)
+    var = np.where(ok, covered_weight / safe, 1.0)
     return mean, np.sqrt(var)
 
 

@@ -110,7 +110,9 @@ def test_three_levels_are_nested_diagrams():
     assert hasattr(picking, "GetSystems")  # level 2 is a Diagram inside level 3 ...
     leaves = {s.get_name() for s in picking.GetSystems()}
     assert {"reaching_primitive", "grasping_primitive", "picking_meta_policy"} <= leaves  # ... over level 1
-    assert not any(hasattr(s, "GetSystems") for s in picking.GetSystems())
+    # below level 2 only the sievers are Diagrams (a C++ selection inside each)
+    assert {s.get_name() for s in picking.GetSystems() if hasattr(s, "GetSystems")} == {
+        "reaching_siever", "grasping_siever"}
 
 
 def test_diagram_registry_has_the_controllers_and_envs(tmp_path):

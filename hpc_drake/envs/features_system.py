@@ -30,6 +30,16 @@ class TaskFeatures(LeafSystem):
         # their features are read straight off the state (same numbers as the plant's
         # kinematics queries, at a fraction of the cost): only the ee pose needs kinematics.
         self._nq = plant.num_positions()
+        # where in the state vector each read-off feature sits (a free body's positions are
+        # [quaternion (4), position in world (3)], its velocities [angular (3), linear (3)])
+        indices = np.arange(plant.num_positions())
+        self._box_q = plant.GetPositionsFromArray(workcell.box, indices)[4:].astype(int)
+        self._destination_q = plant.GetPositionsFromArray(workcell.destination_instance, indices)[4:].astype(int)
+        self._finger_q = plant.GetPositionsFromArray(workcell.hand, indices).astype(int)
+        self._box_v = (plant.num_positions()
+                       + plant.GetVelocitiesFromArray(workcell.box, np.arange(plant.num_velocities()))[3:].astype(int))
+        self._box_index = int(workcell.box_body.index())
+        self._hand_indices = frozenset(int(b) for b in workcell.hand_bodies)
         self._state_port = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities())
         self._contact_port = self.DeclareAbstractInputPort(
@@ -60,30 +70,21 @@ class TaskFeatures(LeafSystem):
     def _calc_snapshot(self, context, output):
         wc, pc = self._wc, self._context
         x = self._state_port.Eval(context)
-        q, v = x[:self._nq], x[self._nq:]
-        wc.plant.SetPositions(pc, q)  # the ee pose is the one feature that needs kinematics
+        wc.plant.SetPositions(pc, x[:self._nq])  # the ee pose is the one feature that needs kinematics
         ee_p, ee_R = wc.ee_pose(pc)
         target = context.get_numeric_parameter(self._target_index).get_value()
-        touch = bodies_touch(self._contact_port.Eval(context), wc.box_body.index(),
-                             wc.hand_bodies)
+        touch = bodies_touch(self._contact_port.Eval(context), self._box_index, self._hand_indices)
         fixed_p, fixed_R = target[:3], target[3:].reshape(3, 3)
-        fingers = wc.plant.GetPositionsFromArray(wc.hand, q)
         snap = Snapshot(
             touch=touch,
-            ee_position=ee_p, ee_rotation=ee_R, finger_angle=float(fingers.sum() / fingers.size),
-            object_position=self._free_body_position(wc.box, q),
-            object_velocity=wc.plant.GetVelocitiesFromArray(wc.box, v)[3:],
-            destination=self._free_body_position(wc.destination_instance, q),
+            ee_position=ee_p, ee_rotation=ee_R, finger_angle=float(x[self._finger_q].mean()),
+            object_position=x[self._box_q], object_velocity=x[self._box_v],
+            destination=x[self._destination_q],
             reach_target_position=fixed_p, reach_target_rotation=fixed_R)
         reach_p, reach_R = self._task.reach_target(snap, fixed_p, fixed_R)
         snap.reach_target_position = np.asarray(reach_p, float)
         snap.reach_target_rotation = np.asarray(reach_R, float)
         output.set_value(snap)
-
-    def _free_body_position(self, instance, q) -> np.ndarray:
-        """The world position of a free body (the one body of `instance`), read straight off q:
-        its floating joint's positions are [quaternion (4), position in world (3)]."""
-        return self._wc.plant.GetPositionsFromArray(instance, q)[4:]
 
     def _calc_observation(self, context, output):
         output.SetFromVector(observation(self._spec, self._snapshot_port.Eval(context)))

@@ -54,9 +54,12 @@ BOX_CORNER_RADIUS = 0.002
 
 def bodies_touch(contact_results, body, others) -> bool:
     """Whether `body` (a BodyIndex) is in point contact with any BodyIndex in `others`."""
+    # compared as ints: hashing and comparing BodyIndex objects costs several times more, and
+    # this runs twice per policy step
+    body, others = int(body), {int(b) for b in others}
     for i in range(contact_results.num_point_pair_contacts()):
         info = contact_results.point_pair_contact_info(i)
-        a, b = info.bodyA_index(), info.bodyB_index()
+        a, b = int(info.bodyA_index()), int(info.bodyB_index())
         if (a == body and b in others) or (b == body and a in others):
             return True
     return False

@@ -23,14 +23,17 @@ reproducible from the seed and does not depend on how often it is pulled.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from pydrake.common.value import Value
-from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.framework import (BasicVector, Context, Diagram, DiagramBuilder, EventStatus, LeafSystem,
+                                       ValueProducer)
+from pydrake.systems.primitives import MatrixGain
 
-from hpc_drake.composition import RULES, compose
+from hpc_drake.composition import RULES, compose, compose_arrays
 from hpc_drake.tasks.spec import FEATURE_SIZES, feature_slices
 
 POLICY_PERIOD = 0.05  # s, one policy step (20 Hz)
@@ -104,10 +107,14 @@ def _leaf_systems(system):
         yield system
 
 
-class StateSiever(LeafSystem):
+class StateSiever(Diagram):
     """Selects a primitive's features (spec names, its order) out of its parent's observation.
 
-    Input `observation` (features_in, in that order), output `sieved_observation`.
+    Input `observation` (features_in, in that order), output `sieved_observation`. Inside is a
+    C++ MatrixGain with a 0/1 selection matrix (exact for finite observations): a Python
+    LeafSystem here cost a Python call per evaluation and, like every Python LeafSystem, a
+    Python override lookup at every plant step (Drake asks each system for its witness
+    functions after each unrestricted update); level 3 has six sievers.
     """
 
     def __init__(self, features_in: Sequence[str], features_out: Sequence[str]):
@@ -120,15 +127,14 @@ class StateSiever(LeafSystem):
             if f not in FEATURE_SIZES:
                 raise ValueError(f"StateSiever: unknown feature {f!r}")
         self.features_in, self.features_out = tuple(features_in), tuple(features_out)
-        self._index = np.concatenate([np.arange(slices_in[f].start, slices_in[f].stop) for f in features_out])
-        in_dim = sum(FEATURE_SIZES[f] for f in features_in)
-        self._input = self.DeclareVectorInputPort("observation", in_dim)
-        self.DeclareVectorOutputPort(
-            "sieved_observation", len(self._index), self._calc, _input_tickets(self, [self._input])
-        )
-
-    def _calc(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._input.Eval(context)[self._index])
+        index = np.concatenate([np.arange(slices_in[f].start, slices_in[f].stop) for f in features_out])
+        selection = np.zeros((len(index), sum(FEATURE_SIZES[f] for f in features_in)))
+        selection[np.arange(len(index)), index] = 1.0
+        builder = DiagramBuilder()
+        gain = builder.AddNamedSystem("selection", MatrixGain(selection))
+        builder.ExportInput(gain.get_input_port(), "observation")
+        builder.ExportOutput(gain.get_output_port(), "sieved_observation")
+        builder.BuildInto(self)
 
 
 def _gaussian_callable(policy: Any, obs_dim: int, act_dim: int) -> Callable:
@@ -179,16 +185,17 @@ class PrimitiveSystem(LeafSystem):
 
     def _calc_gaussian(self, context: Context, value) -> None:
         mean, std = self._run(self._input.Eval(context))
-        mean, std = np.asarray(mean, dtype=float).reshape(-1), np.asarray(std, dtype=float).reshape(-1)
-        if mean.shape != (self.act_dim,) or std.shape != (self.act_dim,):
-            raise ValueError(
-                f"{self.get_name()}: policy returned mean {mean.shape} and std {std.shape}, expected ({self.act_dim},)"
-            )
-        if not np.isfinite(mean).all():
-            raise ValueError(f"{self.get_name()}: policy returned a NaN or infinite action mean {mean}")
-        if not (np.isfinite(std).all() and (std > 0).all()):
-            raise ValueError(f"{self.get_name()}: policy returned an action std that is not finite and > 0: {std}")
-        value.set_value(np.concatenate([mean, std]))
+        gaussian = np.concatenate([np.ravel(mean), np.ravel(std)]).astype(float, copy=False)
+        n = self.act_dim
+        if gaussian.shape != (2 * n,) or np.shape(mean) != np.shape(std):
+            raise ValueError(f"{self.get_name()}: policy returned mean {np.shape(mean)} and std "
+                             f"{np.shape(std)}, expected ({n},)")
+        if not np.isfinite(gaussian).all() or not (gaussian[n:] > 0).all():  # one check, then which
+            if not np.isfinite(gaussian[:n]).all():
+                raise ValueError(f"{self.get_name()}: policy returned a NaN or infinite action mean {gaussian[:n]}")
+            raise ValueError(f"{self.get_name()}: policy returned an action std that is not finite and > 0: "
+                             f"{gaussian[n:]}")
+        value.set_value(gaussian)
 
 
 def _weights_callable(policy: Any, obs_dim: int, num: int) -> Callable:
@@ -269,10 +276,14 @@ class GaussianComposer(LeafSystem):
         self.set_name(name)
 
     def _calc_composed(self, context: Context, value) -> None:
-        mean, std = compose(
-            [p.Eval(context) for p in self._means], [p.Eval(context) for p in self._stds],
-            self._weights.Eval(context), self.action_indices, self.action_dim, self.rule, self.pad_std,
-        )
+        means = [p.Eval(context) for p in self._means]
+        stds = [p.Eval(context) for p in self._stds]
+        weights = self._weights.Eval(context)
+        mu, s = np.concatenate(means), np.concatenate(stds)
+        if not (np.isfinite(mu).all() and np.isfinite(s).all() and (s > 0).all()
+                and np.isfinite(weights).all() and (weights >= 0).all() and weights.sum() > 0):
+            compose(means, stds, weights, self.action_indices, self.action_dim, self.rule, self.pad_std)  # raises
+        mean, std = compose_arrays(mu, s, weights, self.action_indices, self.action_dim, self.rule, self.pad_std)
         value.set_value(np.concatenate([mean, std]))
 
 
@@ -332,5 +343,19 @@ def _check_seed(seed) -> None:
         raise ValueError(f"seed must be an integer in [0, 2**53), got {seed!r}")
 
 
+NOISE_BLOCK = 256  # policy steps of noise drawn at once
+
+
 def _noise(seed: int, step: int, size: int) -> np.ndarray:
-    return np.random.default_rng([int(seed), int(step)]).standard_normal(size)
+    """The standard-normal noise of policy step `step`: row step % NOISE_BLOCK of the block
+    drawn from default_rng([seed, step // NOISE_BLOCK]) (a pure function of seed and step;
+    drawn a block at a time because seeding a generator costs ~50 us, once per step was too
+    much)."""
+    return _noise_block(int(seed), int(step) // NOISE_BLOCK, int(size))[int(step) % NOISE_BLOCK].copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _noise_block(seed: int, block: int, size: int) -> np.ndarray:
+    noise = np.random.default_rng([seed, block]).standard_normal((NOISE_BLOCK, size))
+    noise.flags.writeable = False
+    return noise

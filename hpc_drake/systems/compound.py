@@ -145,7 +145,7 @@ def _compound_child_spec(source, composition: str) -> CompoundSpec:
 
 def build_compound_controller(task: str, primitives=None, meta_policy=None, composition: str = "hpc",
                               deterministic: bool = True, *, policy_period: float | None = POLICY_PERIOD,
-                              seed: int = 0, name: str | None = None) -> Diagram:
+                              seed: int = 0, name: str | None = None, squash: bool = True) -> Diagram:
     """The controller Diagram of `task` (see the module doc for the sources).
 
     Input ports: `observation` (the task's features, spec order) and, with
@@ -155,7 +155,9 @@ def build_compound_controller(task: str, primitives=None, meta_policy=None, comp
     `<c>_<grandchild>_weights`). policy_period: the policy step (s) at which the inputs are
     latched; None latches nothing (the inputs must then change only once per policy step).
     deterministic=False samples the composed Gaussian once per policy step, seeded by `seed`.
-    A level-1 task gives its one primitive (weights = [1]).
+    A level-1 task gives its one primitive (weights = [1]). squash=False leaves out the
+    ActionSquash and the `action` port: a compound child's composed Gaussian is all its parent
+    reads (each Python system costs at every plant step, see StateSiever).
     """
     spec = get_task(task)
     if composition not in RULES:
@@ -174,13 +176,14 @@ def build_compound_controller(task: str, primitives=None, meta_policy=None, comp
             raise ValueError(f"{task!r} is a level-1 skill: it has no meta-policy (got meta_policy={meta_policy!r})")
         source = primitives.get(task) if isinstance(primitives, dict) else primitives
         mean, std, weights, child_weights = _add_level_one(wiring, spec, obs_port, source)
-    squash = builder.AddNamedSystem(
-        f"{task}_action_squash",
-        ActionSquash(spec.action_dim, deterministic, seed, policy_period or POLICY_PERIOD),
-    )
-    builder.Connect(mean, squash.GetInputPort("action_mean"))
-    builder.Connect(std, squash.GetInputPort("action_std"))
-    builder.ExportOutput(squash.GetOutputPort("action"), "action")
+    if squash:
+        action_squash = builder.AddNamedSystem(
+            f"{task}_action_squash",
+            ActionSquash(spec.action_dim, deterministic, seed, policy_period or POLICY_PERIOD),
+        )
+        builder.Connect(mean, action_squash.GetInputPort("action_mean"))
+        builder.Connect(std, action_squash.GetInputPort("action_std"))
+        builder.ExportOutput(action_squash.GetOutputPort("action"), "action")
     builder.ExportOutput(mean, "action_mean")
     builder.ExportOutput(std, "action_std")
     builder.ExportOutput(weights, "weights")
@@ -264,7 +267,7 @@ def _add_compound(wiring, spec, obs_port, weights_port, primitives, meta_policy,
             cs = _compound_child_spec(sources[child], composition)
             children[child] = build_compound_controller(
                 child, cs.primitives, cs.meta_policy, cs.composition, True, policy_period=None,
-                name=f"{child}_controller")
+                name=f"{child}_controller", squash=False)
         else:
             children[child] = PrimitiveSystem(_load_primitive(child, sources[child]), child_spec.observation_dim,
                                               child_spec.action_dim, f"{child}_primitive")

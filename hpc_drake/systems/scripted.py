@@ -272,6 +272,8 @@ class ScriptedGrasping(_ScriptedPrimitive):
     def phase(self, obs) -> np.ndarray:
         """0 approach (above), 1 descend, 2 close, 3 lift -- per observation."""
         f = _split(obs, self.task)
+        if f["ee_position"].ndim == 1:
+            return np.array(self._phase_single(f, self.grasp_point(f["object_position"])))
         err = self.grasp_point(f["object_position"]) - f["ee_position"]
         xy = _norm(err[..., :2], keepdims=False)
         dist = _norm(err, keepdims=False)
@@ -282,8 +284,35 @@ class ScriptedGrasping(_ScriptedPrimitive):
             [closed & touching, close, xy < self.descend_xy_tolerance], [3, 2, 1], default=0
         )
 
+    def _phase_single(self, f, grasp) -> int:
+        """phase() of one observation, in Python floats (the 1-D fast path; same rules)."""
+        e0, e1, e2 = (grasp - f["ee_position"]).tolist()
+        xy = math.sqrt(e0 * e0 + e1 * e1)
+        dist = math.sqrt(xy * xy + e2 * e2)
+        touching = f["touch"][0] > TOUCH_THRESHOLD
+        closed = f["finger_angle"][0] >= self.finger_closed_angle
+        if closed and touching:
+            return 3
+        if dist < self.grasp_tolerance or (touching and xy < self.descend_xy_tolerance):
+            return 2
+        return 1 if xy < self.descend_xy_tolerance else 0
+
+    def _mean_single(self, f) -> np.ndarray:
+        grasp = self.grasp_point(f["object_position"])
+        phase = self._phase_single(f, grasp)
+        if phase == 3:
+            move = np.array([0.0, 0.0, self.lift_action])
+        else:
+            target = grasp - self.approach_height * TOOL_AXIS_DOWN if phase == 0 else grasp
+            move = self.position_gain * (target - f["ee_position"])
+        turn = self.orientation_gain * tool_axis_error(f["ee_orientation"])
+        gripper = self.gripper_action if phase >= 2 else -self.gripper_action
+        return np.concatenate([move, turn, [gripper]])
+
     def __call__(self, obs):
         f = _split(obs, self.task)
+        if f["ee_position"].ndim == 1:
+            return self._gaussian(self._mean_single(f))
         phase = self.phase(obs)[..., None]
         grasp = self.grasp_point(f["object_position"])
         above = grasp - self.approach_height * TOOL_AXIS_DOWN
@@ -309,8 +338,21 @@ class ScriptedReleasing(_ScriptedPrimitive):
         self.release_tolerance, self.retreat_action = release_tolerance, retreat_action
         self.gripper_action = gripper_action
 
+    def _mean_single(self, f) -> np.ndarray:
+        """One observation, in Python floats where it pays (the 1-D fast path; same rules)."""
+        err = f["destination"] - f["object_position"]
+        e0, e1, e2 = err.tolist()
+        arrived = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) < self.release_tolerance
+        let_go = f["touch"][0] <= TOUCH_THRESHOLD
+        move = np.array([0.0, 0.0, self.retreat_action]) if let_go else self.position_gain * err
+        turn = self.orientation_gain * tool_axis_error(f["ee_orientation"])
+        gripper = -self.gripper_action if (arrived or let_go) else self.gripper_action
+        return np.concatenate([move, turn, [gripper]])
+
     def __call__(self, obs):
         f = _split(obs, self.task)
+        if f["destination"].ndim == 1:
+            return self._gaussian(self._mean_single(f))
         err = f["destination"] - f["object_position"]
         arrived = _norm(err) < self.release_tolerance
         let_go = f["touch"] <= TOUCH_THRESHOLD  # nothing in the hand: open and move away

@@ -6,11 +6,12 @@ controllers read) and for the Gymnasium env, so the policy and the env never dis
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from hpc_drake.tasks.spec import FEATURE_SIZES, TaskSpec
+from hpc_drake.tasks.spec import FEATURE_SIZES, TaskSpec, feature_slices
 
 
 def rotation_to_6d(rotation: np.ndarray) -> np.ndarray:
@@ -56,6 +57,29 @@ class Snapshot:
         raise ValueError(f"unknown feature {name!r}; known: {sorted(FEATURE_SIZES)}")
 
 
+# feature name -> its value from a snapshot (a float or an array of the feature's size)
+_FEATURE_VALUES = {
+    "touch": lambda s: 1.0 if s.touch else 0.0,
+    "finger_angle": lambda s: s.finger_angle,
+    "ee_orientation": lambda s: s.ee_rotation[:, :2].T.ravel(),  # = rotation_to_6d
+    "reach_target_orientation": lambda s: s.reach_target_rotation[:, :2].T.ravel(),
+    "ee_position": lambda s: s.ee_position,
+    "object_position": lambda s: s.object_position,
+    "destination": lambda s: s.destination,
+    "reach_target_position": lambda s: s.reach_target_position,
+}
+
+
+@functools.lru_cache(maxsize=None)
+def _layout(features: tuple[str, ...]):
+    slices = feature_slices(features)
+    return sum(FEATURE_SIZES[f] for f in features), tuple((_FEATURE_VALUES[f], slices[f]) for f in features)
+
+
 def observation(spec: TaskSpec, snapshot: Snapshot) -> np.ndarray:
     """The task's observation: its features in Appendix B order, concatenated."""
-    return np.concatenate([snapshot.feature(name) for name in spec.features])
+    dim, layout = _layout(spec.features)
+    obs = np.empty(dim)
+    for value, sl in layout:  # filled in place: this runs twice per policy step
+        obs[sl] = value(snapshot)
+    return obs
