@@ -24,6 +24,7 @@ reproducible from the seed and does not depend on how often it is pulled.
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -190,11 +191,12 @@ class PrimitiveSystem(LeafSystem):
         if gaussian.shape != (2 * n,) or np.shape(mean) != np.shape(std):
             raise ValueError(f"{self.get_name()}: policy returned mean {np.shape(mean)} and std "
                              f"{np.shape(std)}, expected ({n},)")
-        if not np.isfinite(gaussian).all() or not (gaussian[n:] > 0).all():  # one check, then which
+        if not (math.isfinite(gaussian.sum()) and gaussian[n:].min() > 0):  # one check, then which
             if not np.isfinite(gaussian[:n]).all():
                 raise ValueError(f"{self.get_name()}: policy returned a NaN or infinite action mean {gaussian[:n]}")
-            raise ValueError(f"{self.get_name()}: policy returned an action std that is not finite and > 0: "
-                             f"{gaussian[n:]}")
+            if not (np.isfinite(gaussian[n:]).all() and (gaussian[n:] > 0).all()):
+                raise ValueError(f"{self.get_name()}: policy returned an action std that is not finite and > 0: "
+                                 f"{gaussian[n:]}")
         value.set_value(gaussian)
 
 
@@ -280,10 +282,15 @@ class GaussianComposer(LeafSystem):
         stds = [p.Eval(context) for p in self._stds]
         weights = self._weights.Eval(context)
         mu, s = np.concatenate(means), np.concatenate(stds)
-        if not (np.isfinite(mu).all() and np.isfinite(s).all() and (s > 0).all()
-                and np.isfinite(weights).all() and (weights >= 0).all() and weights.sum() > 0):
-            compose(means, stds, weights, self.action_indices, self.action_dim, self.rule, self.pad_std)  # raises
-        mean, std = compose_arrays(mu, s, weights, self.action_indices, self.action_dim, self.rule, self.pad_std)
+        # one quick check (a NaN or inf makes the sum non-finite); when it fails, compose()
+        # checks each input and raises naming the problem (or, on a false alarm, composes)
+        if math.isfinite(mu.sum() + s.sum() + weights.sum()) and s.min() > 0 and weights.min() >= 0 \
+                and weights.sum() > 0:
+            mean, std = compose_arrays(mu, s, weights, self.action_indices, self.action_dim, self.rule,
+                                       self.pad_std)
+        else:
+            mean, std = compose(means, stds, weights, self.action_indices, self.action_dim, self.rule,
+                                self.pad_std)
         value.set_value(np.concatenate([mean, std]))
 
 
