@@ -129,6 +129,7 @@ class HpcTaskEnv(gym.Env):
         if self.controller is not None:
             self._info_hold_context = self._info_hold.GetMyContextFromRoot(self.context)
         self._input = self.diagram.GetInputPort("action" if self.mode == "flat" else "weights")
+        self._fixed_input = None  # the FixedInputPortValue, once fixed (_set_input)
         self._observation_port = self.diagram.GetOutputPort("observation")
         self._snapshot_port = features.GetOutputPort("snapshot")
         self._ik_plant = st.control_plant
@@ -160,7 +161,7 @@ class HpcTaskEnv(gym.Env):
         observation = self._observation()
         self.simulator.Initialize()
         if start.box_held:  # let the grip settle before the episode starts
-            self._input.FixValue(self.context, self._idle_action())
+            self._set_input(self._idle_action())
             for _ in range(SETTLE_STEPS_HELD):
                 self.simulator.AdvanceTo(self._next_tick())
                 observation = self._observation()
@@ -175,7 +176,7 @@ class HpcTaskEnv(gym.Env):
         The reward is the sum over those policy steps; the episode may end inside them.
         """
         action = self._validate_action(action)
-        self._input.FixValue(self.context, action)
+        self._set_input(action)
         info = {"weights": action / action.sum()} if self.controller is not None else {}
         reward = 0.0
         for k in range(self.decision_interval):
@@ -245,6 +246,14 @@ class HpcTaskEnv(gym.Env):
         at a tick the plant steps first (an unrestricted update), then the latch evaluates the
         controller, so the features were computed twice per step for two different states."""
         self.features.hold_observation(self._features_context, observation)
+
+    def _set_input(self, value: np.ndarray) -> None:
+        """Fix the action (or weights) input: the first time with FixValue, then in place (a
+        new FixValue allocates a value every step)."""
+        if self._fixed_input is None:
+            self._fixed_input = self._input.FixValue(self.context, value)
+        else:
+            self._fixed_input.GetMutableData().get_mutable_value().SetFromVector(value)
 
     def _idle_action(self) -> np.ndarray:
         if self.mode == "flat":
