@@ -196,32 +196,6 @@ def test_meta_info_carries_weights_and_composed_gaussian(envs):
         np.testing.assert_allclose(info[f"{child}_weights"].sum(), 1.0)
 
 
-@pytest.mark.parametrize("decision_interval", [1, 3])
-def test_meta_controller_acts_on_the_returned_observation(decision_interval):
-    """The composed Gaussian applied at a step is eq. (2) over the primitives' Gaussians on the
-    observation the env returned before it, with the agent's weights (hand-composed here)."""
-    from hpc_drake.composition import compose
-    from hpc_drake.systems.scripted import scripted_primitive
-    from hpc_drake.tasks.spec import action_indices, get_task
-
-    env = gym.make("hpc_drake/Placing-v0", mode="meta", primitives="scripted", deterministic=True,
-                   decision_interval=decision_interval).unwrapped
-    spec = get_task("placing")
-    obs, _ = env.reset(seed=3)
-    for weights in ([0.7, 0.3], [0.2, 0.8], [0.5, 0.5]):
-        means, stds = [], []
-        for child in spec.children:
-            child_obs = np.concatenate([obs[spec.feature_slices[f]] for f in get_task(child).features])
-            mean, std = scripted_primitive(child)(child_obs)
-            means.append(mean)
-            stds.append(std)
-        expected = compose(means, stds, np.array(weights), [action_indices(c, "placing") for c in spec.children], 7)
-        obs, _, terminated, truncated, info = env.step(np.array(weights))
-        np.testing.assert_allclose(info["action_mean"], expected[0], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(info["action_std"], expected[1], rtol=1e-12)
-        assert not (terminated or truncated)
-
-
 def test_render_rgb_array():
     env = gym.make("hpc_drake/Reaching-v0", render_mode="rgb_array").unwrapped
     env.reset(seed=0)

@@ -1,13 +1,10 @@
 """TaskFeatures: plant state + contact results -> the task's observation (Appendix B features).
 
-Output ports:
-  snapshot           (abstract Snapshot, cached): every quantity the tasks' rewards need
-  observation        (vector, cached): the task's features in table order (hpc_drake.tasks.features)
-  held_observation   (vector, state): an observation set from outside with hold_observation():
-                     what the env's compound controller reads, so that its primitives act on
-                     exactly the observation the agent chose the weights for (see HpcTaskEnv)
-snapshot and observation are computed only when pulled. The sampled reaching target (reaching
-task) is a numeric parameter, set per episode.
+Output ports (both cached, computed only when pulled: by the compound controller at its
+policy tick and by the env after each step):
+  snapshot     (abstract Snapshot): every quantity the tasks' rewards need
+  observation  (vector): the task's features in table order (hpc_drake.tasks.features)
+The sampled reaching target (reaching task) is a numeric parameter, set per episode.
 """
 
 from __future__ import annotations
@@ -57,9 +54,6 @@ class TaskFeatures(LeafSystem):
         self._snapshot_port = self.get_output_port(0)
         self.DeclareVectorOutputPort("observation", self._spec.observation_dim,
                                      self._calc_observation, snapshot_ticket)
-        # no update events: it holds what hold_observation() put there (a C++ state port)
-        self._held_index = self.DeclareDiscreteState(self._spec.observation_dim)
-        self.DeclareStateOutputPort("held_observation", self._held_index)
 
     @staticmethod
     def _make_snapshot_placeholder() -> Snapshot:
@@ -72,10 +66,6 @@ class TaskFeatures(LeafSystem):
         if value.shape != (12,) or not np.all(np.isfinite(value)):
             raise ValueError("reach target must be a finite position (3,) and rotation (3, 3)")
         context.get_mutable_numeric_parameter(self._target_index).SetFromVector(value)
-
-    def hold_observation(self, context, observation) -> None:
-        """Set the held_observation output (this system's context)."""
-        context.SetDiscreteState(self._held_index, observation)
 
     def _calc_snapshot(self, context, output):
         wc, pc = self._wc, self._context

@@ -2,9 +2,7 @@
 
     flat:  env action (6/7-D, [-1, 1]) ------------------------------> action_to_target
     meta:  env action (weights) -> compound controller (primitives, composer, squash) -> action_to_target
-    plant state, contact results -> task_features -> observation -> the env
-    meta:  the observation the env returned -> task_features' held_observation -> the controller
-           (its primitives act on exactly what the agent saw: see _hold_observation)
+    plant state, contact results -> task_features -> observation (-> the controller, and the env)
 
 The Diagram is built once; `reset` copies a stored default context and sets the sampled
 positions (no rebuild, no re-parsing). One env step = `decision_interval` (default 1) 50 ms
@@ -100,8 +98,7 @@ class HpcTaskEnv(gym.Env):
                 composition=self.composition, deterministic=self.deterministic,
                 policy_period=None)  # our features change only at policy ticks when read
             self.controller = builder.AddSystem(controller)
-            # the observation the env returned, held: see _hold_observation
-            builder.Connect(features.GetOutputPort("held_observation"),
+            builder.Connect(features.GetOutputPort("observation"),
                             controller.GetInputPort("observation"))
             builder.Connect(controller.GetOutputPort("action"), st.action_input)
             builder.ExportInput(controller.GetInputPort("weights"), "weights")
@@ -158,17 +155,14 @@ class HpcTaskEnv(gym.Env):
                                        start.reach_target_rotation)
         if self.controller is not None and not self.deterministic:
             self._seed_controller(int(self.np_random.integers(2**31 - 1)))
-        observation = self._observation()
         self.simulator.Initialize()
         if start.box_held:  # let the grip settle before the episode starts
             self._set_input(self._idle_action())
-            for _ in range(SETTLE_STEPS_HELD):
-                self.simulator.AdvanceTo(self._next_tick())
-                observation = self._observation()
+            self.simulator.AdvanceTo(SETTLE_STEPS_HELD * self.station.policy_period)
         self._steps = 0
         snapshot = self._snapshot_port.Eval(self._features_context)
         self.task.begin(snapshot)
-        return observation, {"is_success": False}
+        return self._observation(), {"is_success": False}
 
     def step(self, action):
         """One env step: `decision_interval` policy steps (50 ms each) with this action held.
@@ -192,13 +186,12 @@ class HpcTaskEnv(gym.Env):
             if k == 0 and self.controller is not None:
                 info.update(self._controller_info())
             outcome = self.task.step(self._snapshot_port.Eval(self._features_context))
-            observation = self._observation()  # (held for the controller's next policy step)
             reward += outcome.reward
             truncated = not outcome.terminated and self._steps >= self.max_episode_steps
             if outcome.terminated or truncated:
                 break
         info.update(outcome.info, is_success=outcome.success)
-        return observation, reward, outcome.terminated, truncated, info
+        return self._observation(), reward, outcome.terminated, truncated, info
 
     def render(self):
         if self._camera is None:
@@ -232,20 +225,7 @@ class HpcTaskEnv(gym.Env):
                         RigidTransform(RotationMatrix(rotation), position), scene.READY_Q)
 
     def _observation(self) -> np.ndarray:
-        """The observation now; in meta mode also held for the controller (_hold_observation)."""
-        observation = np.array(self._observation_port.Eval(self.context), dtype=np.float64)
-        if self.controller is not None:
-            self._hold_observation(observation)
-        return observation
-
-    def _hold_observation(self, observation: np.ndarray) -> None:
-        """Give the compound controller the observation the env returns (TaskFeatures'
-        held_observation), so at the next policy tick its primitives act on exactly what the
-        agent chose the weights for, as flat mode's primitives act on what they were shown.
-        Reading the features live instead, the controller saw the state one plant step later:
-        at a tick the plant steps first (an unrestricted update), then the latch evaluates the
-        controller, so the features were computed twice per step for two different states."""
-        self.features.hold_observation(self._features_context, observation)
+        return np.array(self._observation_port.Eval(self.context), dtype=np.float64)
 
     def _set_input(self, value: np.ndarray) -> None:
         """Fix the action (or weights) input: the first time with FixValue, then in place (a
@@ -283,6 +263,11 @@ class HpcTaskEnv(gym.Env):
         """A zero-order hold (C++) of the controller's composed Gaussian and child weights,
         sampled at every policy tick together with the action latch, so from the same cached
         evaluation: `info` reports what the latch applied, and the controller runs once a step.
+
+        Why not read the ports before the step: at a tick the plant steps first (its sampled
+        output ports make its step an unrestricted update, handled before the discrete ones),
+        so the latch evaluates the controller on the state one plant step later than the
+        observation the env returned: reading before the step evaluated it a second time.
         """
         ports = [controller.get_output_port(i) for i in range(controller.num_output_ports())]
         ports = [p for p in ports
