@@ -23,7 +23,6 @@ reproducible from the seed and does not depend on how often it is pulled.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, Callable, Sequence
 
@@ -350,19 +349,8 @@ def _check_seed(seed) -> None:
         raise ValueError(f"seed must be an integer in [0, 2**53), got {seed!r}")
 
 
-NOISE_BLOCK = 256  # policy steps of noise drawn at once
-
-
 def _noise(seed: int, step: int, size: int) -> np.ndarray:
-    """The standard-normal noise of policy step `step`: row step % NOISE_BLOCK of the block
-    drawn from default_rng([seed, step // NOISE_BLOCK]) (a pure function of seed and step;
-    drawn a block at a time because seeding a generator costs ~50 us, once per step was too
-    much)."""
-    return _noise_block(int(seed), int(step) // NOISE_BLOCK, int(size))[int(step) % NOISE_BLOCK].copy()
-
-
-@functools.lru_cache(maxsize=64)
-def _noise_block(seed: int, block: int, size: int) -> np.ndarray:
-    noise = np.random.default_rng([seed, block]).standard_normal((NOISE_BLOCK, size))
-    noise.flags.writeable = False
-    return noise
+    # one generator per (seed, policy step): ~50 us a step, kept because the shipped policies
+    # were trained with exactly this noise (drawing it in blocks is faster but changes every
+    # sampled training run, so the training commands would no longer reproduce them)
+    return np.random.default_rng([int(seed), int(step)]).standard_normal(size)
