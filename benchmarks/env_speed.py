@@ -19,7 +19,8 @@ then replays exactly that (its resets timed too: Station.reset + Initialize, no 
 resets, the same actions at the same ticks, so its plant goes through the same states and
 contacts (checked: the replay's plant state must equal the env's, bit for bit, at the end of
 every episode: column "replay exact"). Everything the env costs beyond that replay is its overhead: features, primitives,
-composition, meta-policy inputs, task rewards, IK at resets, gym checks. Target: <= 1.25x.
+composition, meta-policy inputs, task rewards, IK at resets, gym checks. Target: <= 1.25x
+(met in flat mode; not in meta mode: benchmarks/env_overhead.py shows where the time goes).
 The idle station (zero action) is printed too, for reference only.
 
 Times are this process's CPU time (time.process_time, single-threaded), so other load on
