@@ -38,8 +38,6 @@ class TaskFeatures(LeafSystem):
         self._finger_q = plant.GetPositionsFromArray(workcell.hand, indices).astype(int)
         self._box_v = (plant.num_positions()
                        + plant.GetVelocitiesFromArray(workcell.box, np.arange(plant.num_velocities()))[3:].astype(int))
-        self._box_index = int(workcell.box_body.index())
-        self._hand_indices = frozenset(int(b) for b in workcell.hand_bodies)
         self._state_port = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities())
         self._contact_port = self.DeclareAbstractInputPort(
@@ -73,7 +71,7 @@ class TaskFeatures(LeafSystem):
         wc.plant.SetPositions(pc, x[:self._nq])  # the ee pose is the one feature that needs kinematics
         ee_p, ee_R = wc.ee_pose(pc)
         target = context.get_numeric_parameter(self._target_index).get_value()
-        touch = bodies_touch(self._contact_port.Eval(context), self._box_index, self._hand_indices)
+        touch = bodies_touch(self._contact_port.Eval(context), wc.box_body.index(), wc.hand_bodies)
         fixed_p, fixed_R = target[:3], target[3:].reshape(3, 3)
         snap = Snapshot(
             touch=touch,

@@ -44,25 +44,18 @@ class Snapshot:
     reach_target_rotation: np.ndarray
 
     def feature(self, name: str) -> np.ndarray:
-        if name == "touch":
-            return np.array([1.0 if self.touch else 0.0])
-        if name == "finger_angle":
-            return np.array([self.finger_angle])
-        if name == "ee_orientation":
-            return rotation_to_6d(self.ee_rotation)
-        if name == "reach_target_orientation":
-            return rotation_to_6d(self.reach_target_rotation)
-        if name in ("ee_position", "object_position", "destination", "reach_target_position"):
-            return np.asarray(getattr(self, name), dtype=float)
-        raise ValueError(f"unknown feature {name!r}; known: {sorted(FEATURE_SIZES)}")
+        if name not in _FEATURE_VALUES:
+            raise ValueError(f"unknown feature {name!r}; known: {sorted(FEATURE_SIZES)}")
+        return np.atleast_1d(np.asarray(_FEATURE_VALUES[name](self), dtype=float))
 
 
-# feature name -> its value from a snapshot (a float or an array of the feature's size)
+# feature name -> its value from a snapshot (a float or an array of the feature's size): the
+# one definition of each feature, for Snapshot.feature and observation()
 _FEATURE_VALUES = {
     "touch": lambda s: 1.0 if s.touch else 0.0,
     "finger_angle": lambda s: s.finger_angle,
-    "ee_orientation": lambda s: s.ee_rotation[:, :2].T.ravel(),  # = rotation_to_6d
-    "reach_target_orientation": lambda s: s.reach_target_rotation[:, :2].T.ravel(),
+    "ee_orientation": lambda s: rotation_to_6d(s.ee_rotation),
+    "reach_target_orientation": lambda s: rotation_to_6d(s.reach_target_rotation),
     "ee_position": lambda s: s.ee_position,
     "object_position": lambda s: s.object_position,
     "destination": lambda s: s.destination,
