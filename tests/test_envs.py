@@ -128,6 +128,20 @@ def test_reset_ranges_releasing_and_placing_start_held(envs):
         assert placing.START_HEIGHT_LOW - 0.01 <= lift <= placing.START_HEIGHT_HIGH + 0.01
 
 
+def test_held_offsets_cover_each_tasks_own_range():
+    """Releasing samples its wide in-hand offsets; placing the narrower range picks leave."""
+    from hpc_drake.tasks import make_task
+
+    for name, module in (("releasing", releasing), ("placing", placing)):
+        task, rng = make_task(name), np.random.default_rng(0)
+        offsets = np.array([task.sample_start(rng).held_offset for _ in range(300)])
+        low, high = np.array(module.HELD_OFFSET_LOW), np.array(module.HELD_OFFSET_HIGH)
+        assert np.all(offsets >= low) and np.all(offsets <= high)
+        # uniform over the whole box: both ends of the pads' axis are reached
+        assert offsets[:, 0].min() < low[0] + 0.003 and offsets[:, 0].max() > high[0] - 0.003
+    assert placing.HELD_OFFSET_HIGH[0] < releasing.HELD_OFFSET_HIGH[0]
+
+
 def test_sparse_reward_is_zero_until_success(envs):
     env = envs("hpc_drake/Placing-v0")
     env.reset(seed=0)

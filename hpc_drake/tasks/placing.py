@@ -4,7 +4,8 @@ The start: the box held anywhere on the way from the box region to the destinati
 carrying height from just off the table up -- which covers every state a pick leaves behind,
 so the placing compound works as pick-and-place's second stage. (The first version started
 15-30 cm from the destination and 4+ cm above it; after a pick the box is 25-45 cm away and
-2-6 cm off the table, and the level-3 meta-policy learned nothing over it.)
+2-6 cm off the table, and the level-3 meta-policy learned nothing over it.) The box sits in
+the hand where the picks leave it (HELD_OFFSET_*, measured).
 
 Its reaching target is rule-based: the ee pose holding the box PLACE_CLEARANCE above the
 destination.
@@ -26,6 +27,14 @@ MAX_STEPS = 200
 START_MAX_FRACTION = 0.75
 START_HEIGHT_LOW, START_HEIGHT_HIGH = 0.015, 0.12  # m
 MAX_TILT = 0.3  # rad
+# Where the box sits in the hand (off the nominal grasp point, ee frame): the range the picks
+# leave. Measured at the lift over 158 picks (the shipped picking, seeds 400000-400099, and
+# pick-and-place, 400000-400059): x (along the pads) -1.3..+1.5 cm, z -1.6..+2.0 cm (5th-95th
+# percentiles). Releasing's wider x range (+-2 cm, from 20 grasping episodes) put a quarter of
+# the starts at the pads' edge, where one finger of the pair misses the box: there the box
+# slides ~1 cm in the hand holding still, and most of placing's failures were those boxes
+# falling out during the carry whatever the weights (training/README.md, placing v3).
+HELD_OFFSET_LOW, HELD_OFFSET_HIGH = (-0.015, 0.0, -0.015), (0.015, 0.0, 0.02)  # m
 PLACE_CLEARANCE = 0.01  # m
 # Far from the destination the place pose is higher: CARRY_SLOPE x the box's xy distance to
 # the destination beyond CARRY_FLAT, up to CARRY_RISE. The box comes in from above instead of
@@ -54,7 +63,7 @@ class PlacingTask(ReleasingTask):
         xy = (1 - fraction) * sample_box_xy(rng) + fraction * destination[:2]
         z = scene.BOX_REST_Z + rng.uniform(START_HEIGHT_LOW, START_HEIGHT_HIGH)
         box = np.array([*xy, z])
-        return self.held_start(box, destination, rng, MAX_TILT)
+        return self.held_start(box, destination, rng, MAX_TILT, HELD_OFFSET_LOW, HELD_OFFSET_HIGH)
 
     def reach_target(self, snap, fixed_position, fixed_rotation):
         return place_target(snap)

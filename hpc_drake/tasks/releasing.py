@@ -64,8 +64,8 @@ class ReleasingTask(Task):
         return self.held_start(box, destination, rng, MAX_TILT)
 
     @staticmethod
-    def held_start(box, destination, rng, max_tilt):
-        offset = rng.uniform(HELD_OFFSET_LOW, HELD_OFFSET_HIGH)
+    def held_start(box, destination, rng, max_tilt, offset_low=HELD_OFFSET_LOW, offset_high=HELD_OFFSET_HIGH):
+        offset = rng.uniform(offset_low, offset_high)
         ee, rotation = held_ee_pose(box, offset, rng, max_tilt)
         return EpisodeStart(ee_position=ee, ee_rotation=rotation, box_position=box,
                             destination=destination, box_held=True, held_offset=offset)
