@@ -1,4 +1,4 @@
-"""The six Gymnasium envs over the Drake diagram: API, layout, resets, rewards, errors."""
+"""The Gymnasium envs over the Drake diagram: API, layout, resets, rewards, errors."""
 
 from __future__ import annotations
 

@@ -22,6 +22,7 @@ from hpc_drake.systems import (
     MetaPolicySystem,
     PrimitiveSystem,
     ScriptedGrasping,
+    ScriptedPickAndPlaceLevel1Meta,
     ScriptedPickAndPlaceMeta,
     ScriptedPickingMeta,
     ScriptedPlacingMeta,
@@ -428,12 +429,42 @@ def test_scripted_meta_policies():
         ScriptedPickingMeta()(np.zeros(3))
 
 
+def test_scripted_level1_direct_meta_is_the_hierarchy_flattened():
+    """Over (reaching, grasping, releasing): level 3's stage times that stage's level-2 weights."""
+    meta = ScriptedPickAndPlaceLevel1Meta()
+    far = dict(ee_position=[0.4, 0.0, 0.4], object_position=[0.65, 0.0, 0.03], destination=[0.4, 0.3, 0.05])
+    near = dict(far, ee_position=[0.65, 0.0, 0.1])
+    carrying = dict(touch=[1.0], finger_angle=[1.2], ee_position=[0.6, 0.0, 0.25],
+                    object_position=[0.6, 0.0, 0.2], destination=[0.4, 0.3, 0.05])
+    above = dict(carrying, object_position=[0.4, 0.3, 0.2])
+    for features, stage in ((far, 0), (near, 0), (carrying, 1), (above, 1)):
+        w = meta(observation("pick_and_place_level1", **features))
+        np.testing.assert_allclose(w.sum(), 1.0)
+        level2 = (ScriptedPickingMeta()(observation("picking", **{k: v for k, v in features.items() if k != "destination"}))
+                  if stage == 0 else ScriptedPlacingMeta()(observation("placing", **features)))
+        expected = [level2[0], level2[1], 0.0] if stage == 0 else [level2[0], 0.0, level2[1]]
+        np.testing.assert_allclose(w, expected, atol=1e-12)
+    np.testing.assert_allclose(meta(observation("pick_and_place_level1", **far)), [1, 0, 0], atol=0.01)
+    np.testing.assert_allclose(meta(observation("pick_and_place_level1", **above)), [0, 0, 1], atol=0.01)
+
+
+def test_level1_direct_controller_composes_three_skills():
+    controller = build_compound_controller("pick_and_place_level1", primitives="scripted", policy_period=None)
+    context = evaluate(controller, observation=observation("pick_and_place_level1", **SCENE))
+    weights = controller.GetOutputPort("weights").Eval(context)
+    action = controller.GetOutputPort("action").Eval(context)
+    assert weights.shape == (3,) and weights.sum() == pytest.approx(1.0)
+    assert weights[0] > 0.99  # far from the box, on the table: reaching
+    assert action.shape == (7,) and np.all(np.abs(action) <= 1.0)
+
+
 def test_scripted_policies_batched_equals_one_by_one():
     # the 1-D fast path (Python floats) and the batched numpy path agree
     rng = np.random.default_rng(1)
     for task, policy in (("reaching", ScriptedReaching()), ("grasping", ScriptedGrasping()),
                          ("releasing", ScriptedReleasing()), ("picking", ScriptedPickingMeta()),
-                         ("placing", ScriptedPlacingMeta()), ("pick_and_place", ScriptedPickAndPlaceMeta())):
+                         ("placing", ScriptedPlacingMeta()), ("pick_and_place", ScriptedPickAndPlaceMeta()),
+                         ("pick_and_place_level1", ScriptedPickAndPlaceLevel1Meta())):
         spec = get_task(task)
         batch = rng.normal(0, 0.3, (20, spec.observation_dim))
         for name, sl in spec.feature_slices.items():

@@ -105,8 +105,9 @@ def test_releasing_is_sparse_and_checks_placement():
     assert releasing.SUCCESS_XY == 0.04
 
 
-def test_pick_and_place_rewards_the_pick_once_then_the_place():
-    task = make_task("pick_and_place")
+@pytest.mark.parametrize("name", ["pick_and_place", "pick_and_place_level1"])
+def test_pick_and_place_rewards_the_pick_once_then_the_place(name):
+    task = make_task(name)
     task.begin(snap())
     assert task.step(snap(box=BOX + [0, 0, 0.01], touch=True)).reward == 0.0  # not off the table yet
     first = task.step(snap(box=BOX + [0, 0, 0.03], touch=True))
@@ -118,7 +119,7 @@ def test_pick_and_place_rewards_the_pick_once_then_the_place():
     assert done.success and done.reward == pytest.approx(pick_and_place.PLACE_REWARD - 0.1 * 4)
 
 
-@pytest.mark.parametrize("name", ["picking", "placing", "pick_and_place"])
+@pytest.mark.parametrize("name", ["picking", "placing", "pick_and_place", "pick_and_place_level1"])
 def test_reach_target_rules(name):
     task = make_task(name)
     p, R = task.reach_target(snap(), np.zeros(3), np.eye(3))
@@ -135,7 +136,7 @@ def test_reach_target_rules(name):
                                        grasp_ee_position(DEST + [0, 0, 0.01 + rise]))
     else:  # the pre-grasp pose 12 cm above the grasp
         np.testing.assert_allclose(p, grasp_ee_position(BOX) + [0, 0, 0.12])
-    if name == "pick_and_place":  # once the box is in the hand and off the table: the place pose
+    if name.startswith("pick_and_place"):  # once the box is in the hand and off the table: the place pose
         lifted = BOX + [0, 0, 0.05]
         p, _ = task.reach_target(snap(ee=grasp_ee_position(lifted), box=lifted, touch=True),
                                  np.zeros(3), np.eye(3))

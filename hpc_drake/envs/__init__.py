@@ -12,6 +12,7 @@ ENV_IDS = {
     "hpc_drake/Picking-v0": "picking",
     "hpc_drake/Placing-v0": "placing",
     "hpc_drake/PickAndPlace-v0": "pick_and_place",
+    "hpc_drake/PickAndPlaceLevel1-v0": "pick_and_place_level1",
 }
 TASK_ENV_IDS = {task: env_id for env_id, task in ENV_IDS.items()}
 

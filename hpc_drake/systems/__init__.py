@@ -17,6 +17,7 @@ from hpc_drake.systems.blocks import (  # noqa: F401
 from hpc_drake.systems.compound import CompoundSpec, build_compound_controller, controller_diagrams  # noqa: F401
 from hpc_drake.systems.scripted import (  # noqa: F401
     ScriptedGrasping,
+    ScriptedPickAndPlaceLevel1Meta,
     ScriptedPickAndPlaceMeta,
     ScriptedPickingMeta,
     ScriptedPlacingMeta,
@@ -30,5 +31,6 @@ __all__ = [
     "POLICY_PERIOD", "ActionSquash", "GaussianComposer", "MetaPolicySystem", "PolicyStepLatch",
     "PrimitiveSystem", "StateSiever", "latch_inputs", "CompoundSpec", "build_compound_controller", "controller_diagrams",
     "ScriptedReaching", "ScriptedGrasping", "ScriptedReleasing", "ScriptedPickingMeta",
-    "ScriptedPlacingMeta", "ScriptedPickAndPlaceMeta", "scripted_primitive", "scripted_meta_policy",
+    "ScriptedPlacingMeta", "ScriptedPickAndPlaceMeta", "ScriptedPickAndPlaceLevel1Meta",
+    "scripted_primitive", "scripted_meta_policy",
 ]

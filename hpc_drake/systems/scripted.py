@@ -416,11 +416,31 @@ class ScriptedPickAndPlaceMeta:
         return np.concatenate([1.0 - placing, placing], -1)
 
 
+class ScriptedPickAndPlaceLevel1Meta:
+    """pick_and_place_level1's weights over (reaching, grasping, releasing): the hierarchy's
+    scripted rules flattened -- level 3's stage (picking or placing), and within it that
+    level-2 rule's weights over its two skills."""
+
+    task = "pick_and_place_level1"
+
+    def __init__(self):
+        self.stage = ScriptedPickAndPlaceMeta(task=self.task)
+        self.picking = ScriptedPickingMeta(task=self.task)
+        self.placing = ScriptedPlacingMeta(task=self.task)
+
+    def __call__(self, obs):
+        placing = self.stage(obs)[..., 1:2]
+        pick, place = self.picking(obs), self.placing(obs)
+        reach = (1.0 - placing) * pick[..., 0:1] + placing * place[..., 0:1]
+        return np.concatenate([reach, (1.0 - placing) * pick[..., 1:2], placing * place[..., 1:2]], -1)
+
+
 SCRIPTED_PRIMITIVES = {"reaching": ScriptedReaching, "grasping": ScriptedGrasping, "releasing": ScriptedReleasing}
 SCRIPTED_META_POLICIES = {
     "picking": ScriptedPickingMeta,
     "placing": ScriptedPlacingMeta,
     "pick_and_place": ScriptedPickAndPlaceMeta,
+    "pick_and_place_level1": ScriptedPickAndPlaceLevel1Meta,
 }
 
 

@@ -14,13 +14,14 @@ from hpc_drake.tasks.spec import (  # noqa: F401
 def make_task(name: str, **kwargs):
     """A fresh Task object (reset, reward, success) for the task called `name`."""
     from hpc_drake.tasks.grasping import GraspingTask
-    from hpc_drake.tasks.pick_and_place import PickAndPlaceTask
+    from hpc_drake.tasks.pick_and_place import PickAndPlaceLevel1Task, PickAndPlaceTask
     from hpc_drake.tasks.picking import PickingTask
     from hpc_drake.tasks.placing import PlacingTask
     from hpc_drake.tasks.reaching import ReachingTask
     from hpc_drake.tasks.releasing import ReleasingTask
 
     classes = {"reaching": ReachingTask, "grasping": GraspingTask, "releasing": ReleasingTask,
-               "picking": PickingTask, "placing": PlacingTask, "pick_and_place": PickAndPlaceTask}
+               "picking": PickingTask, "placing": PlacingTask, "pick_and_place": PickAndPlaceTask,
+               "pick_and_place_level1": PickAndPlaceLevel1Task}
     get_task(name)  # a clear error for an unknown name
     return classes[name](**kwargs)

@@ -67,3 +67,10 @@ class PickAndPlaceTask(Task):
             info["failure"] = "drop"
             return StepOutcome(reward + self.failure_penalty, True, False, info)
         return StepOutcome(reward, False, False, info)
+
+
+class PickAndPlaceLevel1Task(PickAndPlaceTask):
+    """The same task (start, reach rule, rewards, success) for the meta-policy that composes
+    reaching, grasping and releasing directly (the paper's level-1-direct comparison)."""
+
+    spec = get_task("pick_and_place_level1")

@@ -94,6 +94,10 @@ TASKS: dict[str, TaskSpec] = {
         TaskSpec("picking", 2, _COMMON + _TARGET, ACTION_NAMES, ("reaching", "grasping")),
         TaskSpec("placing", 2, _COMMON + ("destination",) + _TARGET, ACTION_NAMES, ("reaching", "releasing")),
         TaskSpec("pick_and_place", 3, _COMMON + ("destination",) + _TARGET, ACTION_NAMES, ("picking", "placing")),
+        # the paper's comparison: pick-and-place composed from the level-1 skills directly, one
+        # meta-policy over all three (no picking/placing level in between)
+        TaskSpec("pick_and_place_level1", 2, _COMMON + ("destination",) + _TARGET, ACTION_NAMES,
+                 ("reaching", "grasping", "releasing")),
     )
 }
 
