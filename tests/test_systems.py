@@ -504,7 +504,8 @@ def test_negative_input_weights_raise_naming_the_system():
 
 def test_controller_diagrams_for_the_renderer():
     diagrams = controller_diagrams()
-    assert set(diagrams) == {"picking_controller", "placing_controller", "pick_and_place_controller"}
+    assert set(diagrams) == {"picking_controller", "placing_controller", "pick_and_place_controller",
+                             "pick_and_place_level1_controller"}
     assert diagrams["pick_and_place_controller"]().get_name() == "pick_and_place_controller"
 
 

@@ -312,5 +312,5 @@ def controller_diagrams() -> dict:
     """name -> zero-argument builder of a scripted controller Diagram, for diagram rendering."""
     return {
         f"{task}_controller": (lambda task=task: build_compound_controller(task, primitives="scripted"))
-        for task in ("picking", "placing", "pick_and_place")
+        for task in ("picking", "placing", "pick_and_place", "pick_and_place_level1")
     }
