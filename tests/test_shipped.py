@@ -76,3 +76,28 @@ def test_the_shipped_three_level_controller_loads_with_no_arguments():
         weights = controller.GetOutputPort(port).Eval(context)
         assert weights.shape == (2,) and weights.sum() == pytest.approx(1.0) and (weights >= 0).all()
     assert np.all(np.abs(controller.GetOutputPort("action").Eval(context)) <= 1.0)
+
+
+LEVEL1_DIRECT = default_checkpoint_dir("x").parents[1] / "ablations" / "level1_direct" / "checkpoints" / "pick_and_place_level1"
+
+
+@pytest.mark.skipif(not (LEVEL1_DIRECT / "policy.json").exists(), reason="no level-1-direct meta-policy")
+def test_the_level1_direct_meta_policy_drives_its_controller():
+    """The comparison's meta-policy loads over the shipped level-1 skills: three weights on the simplex."""
+    from hpc_drake.systems.compound import build_compound_controller
+
+    spec = get_task("pick_and_place_level1")
+    _, meta = load_policy(LEVEL1_DIRECT, kind="meta_policy", task=spec.name, feature_names=spec.features,
+                          action_names=spec.children)
+    assert meta["evaluation"]["episodes"] == 100
+    controller = build_compound_controller(spec.name, meta_policy=LEVEL1_DIRECT, policy_period=None)
+    context = controller.CreateDefaultContext()
+    obs = np.zeros(spec.observation_dim)
+    obs[spec.feature_slices["object_position"]] = [0.65, 0.0, 0.03]
+    obs[spec.feature_slices["destination"]] = [0.4, 0.3, 0.05]
+    obs[spec.feature_slices["ee_position"]] = [0.45, 0.05, 0.35]
+    obs[spec.feature_slices["ee_orientation"]] = [1, 0, 0, 0, -1, 0]
+    obs[spec.feature_slices["reach_target_orientation"]] = [1, 0, 0, 0, -1, 0]
+    controller.GetInputPort("observation").FixValue(context, obs)
+    weights = controller.GetOutputPort("weights").Eval(context)
+    assert weights.shape == (3,) and weights.sum() == pytest.approx(1.0) and np.all(weights >= 0)
