@@ -22,11 +22,12 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
-from hpc_drake.checkpoints import default_checkpoint_dir, load_policy  # noqa: E402
 from hpc_drake.envs import TASK_ENV_IDS  # noqa: E402
+from hpc_drake.hierarchy import resolve_policies  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
 from hpc_drake.robot.grasp import GRASP_POINT_IN_EE  # noqa: E402
 from hpc_drake.tasks import placing  # noqa: E402
+from hpc_drake.tasks.base import in_hand_position  # noqa: E402
 
 LIFT = 0.04  # m above the resting height: the pick is done
 
@@ -41,7 +42,7 @@ def offset_at_lift(env, policy, seed: int):
         done = terminated or truncated
         snap = unwrapped._snapshot_port.Eval(unwrapped._features_context)
         if snap.touch and snap.object_position[2] > scene.BOX_REST_Z + LIFT:
-            return snap.ee_rotation.T @ (snap.object_position - snap.ee_position) - np.asarray(GRASP_POINT_IN_EE)
+            return in_hand_position(snap) - np.asarray(GRASP_POINT_IN_EE)
     return None
 
 
@@ -53,12 +54,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     env = gym.make(TASK_ENV_IDS[args.task], mode="meta", deterministic=True)
-    meta, _ = load_policy(default_checkpoint_dir(args.task), kind="meta_policy", task=args.task)
-
-    def policy(obs):
-        with torch.no_grad():
-            return meta(torch.as_tensor(obs, dtype=torch.float32)).numpy()
-
+    policy = resolve_policies("shipped", task=args.task).meta_policy_fn
     offsets = [offset_at_lift(env, policy, args.seed + k) for k in range(args.episodes)]
     offsets = np.array([o for o in offsets if o is not None])
     env.close()

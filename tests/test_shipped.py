@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import hpc_drake  # noqa: F401
-from hpc_drake.checkpoints import default_checkpoint_dir, load_policy
+from hpc_drake.checkpoints import DEFAULT_CHECKPOINT_ROOT, default_checkpoint_dir, load_policy
 from hpc_drake.envs import TASK_ENV_IDS
 from hpc_drake.rl.envutil import ActionMap, policy_fn
 from hpc_drake.tasks.spec import get_task
@@ -78,7 +78,7 @@ def test_the_shipped_three_level_controller_loads_with_no_arguments():
     assert np.all(np.abs(controller.GetOutputPort("action").Eval(context)) <= 1.0)
 
 
-LEVEL1_DIRECT = default_checkpoint_dir("x").parents[1] / "ablations" / "level1_direct" / "checkpoints" / "pick_and_place_level1"
+LEVEL1_DIRECT = DEFAULT_CHECKPOINT_ROOT.parent / "ablations" / "level1_direct" / "checkpoints" / "pick_and_place_level1"
 
 
 @pytest.mark.skipif(not (LEVEL1_DIRECT / "policy.json").exists(), reason="no level-1-direct meta-policy")

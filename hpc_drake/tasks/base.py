@@ -53,13 +53,18 @@ def grasp_ee_position(object_position, ee_rotation=R_DOWN, offset=GRASP_POINT_IN
     return np.asarray(object_position) - ee_rotation @ np.asarray(offset)
 
 
+def in_hand_position(snap: Snapshot) -> np.ndarray:
+    """Where the box centre sits in the ee frame, as measured (uncapped)."""
+    return snap.ee_rotation.T @ (snap.object_position - snap.ee_position)
+
+
 def held_offset(snap: Snapshot) -> np.ndarray:
     """Where the box centre sits in the ee frame (a real grasp holds it up to ~3 cm off the
     nominal GRASP_POINT_IN_EE), as measured, its deviation from nominal capped at
     MAX_HELD_OFFSET. Measured whether touched or not: switching to the nominal point when the
     fingers let go made the place pose jump down by the deviation, and the hand then knocked
     the box it had just put down."""
-    offset = snap.ee_rotation.T @ (snap.object_position - snap.ee_position)
+    offset = in_hand_position(snap)
     nominal = np.asarray(GRASP_POINT_IN_EE, dtype=float)
     deviation = offset - nominal  # a touch at the fingers' outside is no grasp: cap the correction
     norm = float(np.linalg.norm(deviation))
