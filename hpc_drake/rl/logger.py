@@ -16,9 +16,11 @@ from pathlib import Path
 
 COLUMNS = (
     "env_steps", "episodes", "episode_return", "episode_length", "success",
-    "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "q",
+    "critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "q", "q_max", "q_bound",
     "steps_per_s", "wall_time_s",
 )
+# q: the critics' mean estimate over the row's batches; q_max: the largest (min over the twin
+# critics) in any of them; q_bound: trainer.q_upper_bound from the returns seen so far
 LOSS_COLUMNS = ("critic_loss", "actor_loss", "alpha_loss", "alpha", "entropy", "q")
 
 
@@ -34,7 +36,9 @@ class CSVLogger:
         else:
             with open(self.path, newline="") as f:
                 lines = f.readlines()
-            kept = lines[: 1 + resume_rows]
+            # the header as the code writes it now (a run started before a column was added
+            # keeps its rows; csv readers fill the missing fields of those with nothing)
+            kept = [",".join(COLUMNS) + "\n"] + lines[1: 1 + resume_rows]
             with open(self.path, "w", newline="") as f:
                 f.writelines(kept)
             self.rows = len(kept) - 1

@@ -73,6 +73,11 @@ class MetaSAC(SAC):
     def _default_target_entropy(self) -> float:
         return self.config.target_entropy_fraction * math.log(self.act_dim)
 
+    @property
+    def max_entropy(self) -> float:
+        """The categorical entropy of uniform weights, log P: the most H(w) can be."""
+        return math.log(self.act_dim)
+
     def _act_with_entropy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         weights = self.actor(obs)
         return weights, categorical_entropy(weights)

@@ -10,6 +10,14 @@ import torch
 from torch import nn
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+# The smallest std an observation normaliser divides by, in the features' own units (m, rad,
+# rotation-matrix entries, 0/1 touch): about the spread of the positions that do vary in a
+# warm-up (box and hand positions over the table). A feature that stays constant through the
+# warm-up (no touch yet, the box at rest) has a measured std near 0; dividing by it put the
+# first touch and lift 1e6 standard deviations outside everything the critic had seen, and
+# picking's critic diverged there (its Q jumped to 3.5e3 where no return exceeded 208). With
+# this floor a touch is 10 and a 7 cm lift 0.7 normalised units away from the warm-up's value.
+MIN_OBSERVATION_STD = 0.1
 
 
 def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] | list[int]) -> nn.Sequential:
@@ -22,7 +30,10 @@ def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] | list[int]) -> nn.Se
 
 
 class ObservationNormalizer(nn.Module):
-    """(obs - mean) / std with fixed buffers; identity until set_statistics is called."""
+    """(obs - mean) / std with fixed buffers; identity until set_statistics is called.
+
+    set_statistics floors the std at MIN_OBSERVATION_STD. Checkpoints carry the buffers as
+    they were set, so a policy trained with an earlier floor runs as it was trained."""
 
     def __init__(self, obs_dim: int):
         super().__init__()
@@ -31,7 +42,7 @@ class ObservationNormalizer(nn.Module):
 
     def set_statistics(self, mean, std) -> None:
         self.mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
-        self.std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(1e-6))
+        self.std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(MIN_OBSERVATION_STD))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return (obs - self.mean) / self.std

@@ -66,7 +66,10 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
     returns = np.array([float(r["episode_return"]) for r in rows])
     success = np.array([float(r["success"] or 0) for r in rows])
     kernel = np.ones(min(window, len(rows))) / min(window, len(rows))
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    q_rows = [(float(r["env_steps"]), float(r["q_max"]), float(r["q_bound"])) for r in rows
+              if r.get("q_max") and r.get("q_bound")]
+    fig, axes = plt.subplots(3 if q_rows else 2, 1, figsize=(7, 7.5 if q_rows else 5), sharex=True)
+    ax1, ax2 = axes[:2]
     ax1.plot(steps, returns, color="0.8", lw=0.8, label="episode")
     ax1.plot(steps[len(kernel) - 1:], np.convolve(returns, kernel, "valid"), label=f"mean of {len(kernel)}")
     ax1.set_ylabel("return")
@@ -74,7 +77,14 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
     ax2.plot(steps[len(kernel) - 1:], np.convolve(success, kernel, "valid"))
     ax2.set_ylabel("success rate (training)")
     ax2.set_ylim(-0.05, 1.05)
-    ax2.set_xlabel("env steps")
+    if q_rows:  # an overestimating critic shows as q_max above the bound
+        q_steps, q_max, q_bound = np.array(q_rows).T
+        axes[2].plot(q_steps, q_max, lw=0.8, label="largest Q estimate")
+        axes[2].plot(q_steps, q_bound, lw=0.8, color="k", ls="--", label="bound from the returns seen")
+        axes[2].set_yscale("symlog", linthresh=10.0)
+        axes[2].set_ylabel("Q")
+        axes[2].legend(loc="lower right")
+    axes[-1].set_xlabel("env steps")
     fig.suptitle(title)
     fig.tight_layout()
     png_path.parent.mkdir(parents=True, exist_ok=True)

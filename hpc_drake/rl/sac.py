@@ -127,6 +127,12 @@ class SAC:
     def _default_target_entropy(self) -> float:
         return -float(self.act_dim)
 
+    @property
+    def max_entropy(self) -> float:
+        """An upper bound of the policy's expected entropy: actions squashed into [-1, 1]^d
+        have at most the uniform distribution's, d log 2 (the Q bound in the trainer)."""
+        return self.act_dim * LOG_2
+
     def _act_with_entropy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """A differentiable action per row and its entropy estimate -log pi(a|s)."""
         mean, log_std = self.actor(obs)
@@ -186,7 +192,8 @@ class SAC:
         with torch.no_grad():
             torch._foreach_lerp_(self._target_params, self._critic_params, self.config.tau)
         self.updates += 1
-        losses.update(alpha=float(alpha), entropy=entropy.mean().item(), q=q.mean().item())
+        losses.update(alpha=float(alpha), entropy=entropy.mean().item(), q=q.mean().item(),
+                      q_max=q.min(0).values.max().item())
         return losses
 
     def set_observation_statistics(self, mean, std) -> None:

@@ -54,6 +54,29 @@ def train_episode_seed(seed: int, episode: int) -> int:
     return HELD_OUT_SEEDS + int(state) % HELD_OUT_SEEDS
 
 
+def max_return_to_go(rewards, gamma: float) -> float:
+    """The largest discounted return-to-go sum_k gamma^k r_{t+k} over the steps t of one episode."""
+    best, ret = -math.inf, 0.0
+    for reward in reversed(rewards):
+        ret = reward + gamma * ret
+        best = max(best, ret)
+    return best
+
+
+def q_upper_bound(max_return: float, alpha: float, max_entropy: float, gamma: float, n_step: int) -> float:
+    """What no critic estimate should exceed, given the rewards seen so far.
+
+    The soft Q of SAC with n-step targets is the discounted return plus the entropy bonus
+    alpha H at every n-th state after the first (the target adds it at the bootstrap state only):
+        Q <= G_max + alpha H_max (g^n + g^2n + ...) = G_max + alpha H_max g^n / (1 - g^n),
+    with G_max the largest discounted return-to-go seen in any training episode. (A return
+    better than any seen is possible, but not by much before the episodes show it: the
+    progress.csv column makes an overestimate visible, it is not enforced.)"""
+    discount = gamma ** n_step
+    bonus = alpha * max_entropy * (discount / (1.0 - discount) if discount < 1.0 else math.inf)
+    return max_return + max(bonus, 0.0)
+
+
 def make_agent(config: ExperimentConfig, obs_dim: int, act_dim: int) -> SAC:
     if config.algo_name == "meta_sac":
         return MetaSAC(obs_dim, act_dim, config.algo, seed=_seeds(config.train.seed, 3))
@@ -105,7 +128,9 @@ class Trainer:
         self.obs = None
         self.episode_seed, self.episode_actions = None, []
         self.episode_return, self.episode_length = 0.0, 0
-        self.loss_sums, self.loss_count = {}, 0
+        self.loss_sums, self.loss_maxima, self.loss_count = {}, {}, 0
+        self.episode_rewards: list[float] = []
+        self.max_return = -math.inf  # the largest discounted return-to-go of any training episode
         self.evaluations: list[dict] = []
         self.best_score = None
         self.sim_errors = 0
@@ -165,6 +190,7 @@ class Trainer:
             action = self.agent.act(self.obs, deterministic=False)
         next_obs, reward, terminated, truncated, info = self.env.step(self.action_map(action))
         self.episode_actions.append(action)
+        self.episode_rewards.append(float(reward))
         self.env_steps += 1
         self.episode_length += 1
         self.episode_return += float(reward)
@@ -188,6 +214,8 @@ class Trainer:
             while self.update_credit >= 1.0:
                 self.update_credit -= 1.0
                 losses = self.agent.update(self.buffer.sample(algo.batch_size))
+                q_max = losses.pop("q_max")  # the row keeps the largest, not the mean
+                self.loss_maxima["q_max"] = max(self.loss_maxima.get("q_max", -math.inf), q_max)
                 for key, value in losses.items():
                     self.loss_sums[key] = self.loss_sums.get(key, 0.0) + value
                 self.loss_count += 1
@@ -199,10 +227,12 @@ class Trainer:
     def _start_episode(self) -> None:
         self.episode_seed = train_episode_seed(self.config.train.seed, self.episodes)
         self.obs, _ = self.env.reset(seed=self.episode_seed)
-        self.episode_actions, self.episode_return, self.episode_length = [], 0.0, 0
+        self.episode_actions, self.episode_rewards, self.episode_return, self.episode_length = [], [], 0.0, 0
 
     def _end_episode(self, info: dict) -> None:
         self.episodes += 1
+        rewards = [r for r in self.episode_rewards if math.isfinite(r)]
+        self.max_return = max(self.max_return, max_return_to_go(rewards, self.config.algo.gamma))
         success = bool(info["is_success"]) if "is_success" in info else None
         now = time.perf_counter()
         clock, steps = self._row_clock
@@ -216,11 +246,15 @@ class Trainer:
         }
         if self.loss_count:
             row.update({k: v / self.loss_count for k, v in self.loss_sums.items() if k in LOSS_COLUMNS})
+            row["q_max"] = self.loss_maxima.get("q_max")
+            algo = self.config.algo
+            row["q_bound"] = q_upper_bound(self.max_return, row["alpha"], self.agent.max_entropy,
+                                           algo.gamma, algo.n_step)
         row["wall_time_s"] = now - self._start_wall
         self.csv.write(row)
         self.tb.scalars({k: v for k, v in row.items() if k not in ("env_steps", "episodes")}, self.env_steps)
         self.progress.episode(self.episode_return, success)
-        self.loss_sums, self.loss_count = {}, 0
+        self.loss_sums, self.loss_maxima, self.loss_count = {}, {}, 0
         self._row_clock = (now, self.env_steps)
         self.obs = None
 
@@ -295,6 +329,7 @@ class Trainer:
                 "episodes": self.episodes,
                 "update_credit": self.update_credit,
                 "sim_errors": self.sim_errors,
+                "max_return": self.max_return,
             },
             "episode": {
                 "seed": self.episode_seed if self.obs is not None else None,
@@ -303,7 +338,8 @@ class Trainer:
                 "return": self.episode_return,
                 "length": self.episode_length,
             },
-            "log": {"csv_rows": self.csv.rows, "loss_sums": dict(self.loss_sums), "loss_count": self.loss_count},
+            "log": {"csv_rows": self.csv.rows, "loss_sums": dict(self.loss_sums),
+                    "loss_maxima": dict(self.loss_maxima), "loss_count": self.loss_count},
             "evaluations": self.evaluations,
             "best_score": self.best_score,
         }
@@ -324,8 +360,10 @@ class Trainer:
         c = state["counters"]
         self.env_steps, self.episodes = c["env_steps"], c["episodes"]
         self.update_credit, self.sim_errors = c["update_credit"], c["sim_errors"]
+        self.max_return = c.get("max_return", -math.inf)  # absent from checkpoints before the Q bound
         log = state["log"]
         self.loss_sums, self.loss_count = dict(log["loss_sums"]), log["loss_count"]
+        self.loss_maxima = dict(log.get("loss_maxima", {}))
         self.evaluations, self.best_score = state["evaluations"], state["best_score"]
         ep = state["episode"]
         if ep["obs"] is not None:
@@ -342,8 +380,10 @@ class Trainer:
         """Put the env back mid-episode: reset with the episode's seed, replay its actions."""
         self.episode_seed = ep["seed"]
         obs, _ = self.env.reset(seed=ep["seed"])
+        self.episode_rewards = []
         for action in ep["actions"]:
-            obs, *_ = self.env.step(self.action_map(action))
+            obs, reward, *_ = self.env.step(self.action_map(action))
+            self.episode_rewards.append(float(reward))
         if not np.array_equal(np.asarray(obs), ep["obs"]):
             warnings.warn(
                 f"{self.config.env.id}: replaying the episode under way did not reproduce its observation "
