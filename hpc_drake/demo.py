@@ -24,6 +24,11 @@ from pathlib import Path
 import numpy as np
 
 TASK, ENV_ID = "pick_and_place", "hpc_drake/PickAndPlace-v0"
+# Demo episodes reset with seeds that nothing else uses: training episodes use >= 2**30, the
+# periodic evaluations 0.., the held-out evaluations 100000.., selection 200000.., diagnostics
+# 300000.. (hpc_drake.rl.select, benchmarks/)
+DEMO_SEED, DEMO_EPISODES = 500_000, 10
+
 # The controller rendering: depth 2 opens the level-2 controllers (sievers, primitives,
 # composer, meta-policy) inside the level-3 one; the full depth is the same here.
 HIERARCHY_MAX_DEPTH = 2
@@ -50,8 +55,10 @@ class Episode:
 
 def add_arguments(parser) -> None:
     parser.add_argument("--out", default="runs/demo", help="output directory (default: runs/demo)")
-    parser.add_argument("--episodes", type=int, default=5, help="deterministic episodes (default 5)")
-    parser.add_argument("--seed", type=int, default=0, help="episode k resets with seed SEED + k (default 0)")
+    parser.add_argument("--episodes", type=int, default=DEMO_EPISODES,
+                        help=f"deterministic episodes (default {DEMO_EPISODES})")
+    parser.add_argument("--seed", type=int, default=DEMO_SEED,
+                        help=f"episode k resets with seed SEED + k (default {DEMO_SEED})")
     parser.add_argument("--primitives", choices=("auto", "scripted", "shipped"), default="auto",
                         help="policies: shipped checkpoints where they exist, else scripted (auto, default); "
                              "scripted everywhere; shipped everywhere (fails if one is missing)")
