@@ -1,4 +1,4 @@
-"""`hpc-drake demo|train|evaluate|diagram`: each subcommand lives in its own module."""
+"""`hpc-drake demo|train|evaluate|diagram|sweep|plot`: each subcommand lives in its own module."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ SUBCOMMANDS = {
     "train": ("hpc_drake.rl.train", "train a policy from a TOML config"),
     "evaluate": ("hpc_drake.rl.evaluate", "evaluate a checkpoint over deterministic episodes"),
     "diagram": ("hpc_drake.diagrams", "render system diagrams to SVG and PNG"),
+    "sweep": ("hpc_drake.experiments.sweep", "run a sweep file's variants x seeds on Ray Tune"),
+    "plot": ("hpc_drake.experiments.plot", "plot a sweep's success curves with confidence bands"),
 }
 
 

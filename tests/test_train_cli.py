@@ -3,6 +3,7 @@
 import argparse
 import csv
 import json
+import math
 import shutil
 
 import gymnasium as gym
@@ -241,6 +242,12 @@ def test_publish_ships_a_run_and_reevaluate_rewrites_only_the_evaluation(config_
         assert (root / path).stat().st_size > 0, path
     shipped = json.loads((root / "eval/pendulum.json").read_text())
     assert shipped["run"] == str(run) and shipped["episodes"] == 2
+    kept = json.loads((root / "curves/pendulum_evaluations.json").read_text())
+    assert kept == json.loads((run / "evaluations.json").read_text())  # the periodic evaluations ship too
+    with open(root / "curves/pendulum.csv") as f:
+        rows = list(csv.DictReader(f))
+    updated = [r for r in rows if r["critic_loss"]]
+    assert updated and all(math.isfinite(float(r["q_max"])) and math.isfinite(float(r["q_bound"])) for r in updated)
     assert publish.main(["pendulum", "--reevaluate", "--episodes", "3", "--root", str(root)]) == 0
     again = json.loads((root / "eval/pendulum.json").read_text())
     assert again["reevaluated"] and again["run"] == str(run) and again["episodes"] == 3

@@ -7,7 +7,8 @@
 writes
     training/checkpoints/TASK/   the policy (policy.pt + policy.json, evaluation filled in)
     training/curves/TASK.csv     the run's progress.csv (one row per training episode)
-    training/curves/TASK.png     return and success rate against env steps
+    training/curves/TASK.png     return, success rate and Q against its bound, against env steps
+    training/curves/TASK_evaluations.json   the run's periodic deterministic evaluations
     training/eval/TASK.json      the evaluation over EPISODES deterministic episodes
 `--reevaluate` evaluates the shipped checkpoint again in the env as the code now builds it
 (after a change to the env or the tasks) and rewrites only the evaluation (the JSON keeps its
@@ -108,6 +109,8 @@ def publish(run_dir, task: str, which: str = "best", episodes: int = 100,
     update_evaluation(checkpoint, {k: result[k] for k in
                                    ("episodes", "seed", "success_rate", "mean_return", "mean_length")})
     copy_atomically(run_dir / "progress.csv", root / "curves" / f"{task}.csv")
+    if (run_dir / "evaluations.json").is_file():  # the periodic evaluations behind best/ and last/
+        copy_atomically(run_dir / "evaluations.json", root / "curves" / f"{task}_evaluations.json")
     plot_curve(root / "curves" / f"{task}.csv", root / "curves" / f"{task}.png", task)
     return result
 

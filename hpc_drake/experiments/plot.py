@@ -1,0 +1,215 @@
+"""`hpc-drake plot SWEEP_DIR`: success against env steps over seeds, variants overlaid, a panel per task.
+
+    hpc-drake plot runs/sweeps/fig5_top [--out training/experiments/fig5_top] [--copy-trials]
+
+Reads each trial's periodic deterministic evaluations (DIR/<variant>/seed_<k>/evaluations.json)
+and writes to --out (default SWEEP_DIR):
+    plot.png       success rate against env steps: the mean over seeds and its 95% confidence
+                   band (Student's t over seeds), one curve per variant, one panel per task
+    summary.json   per variant: its task, seeds, final success (mean, CI), env steps to
+    summary.md     first reach 0.8 (of the mean curve, and per seed), wall time per trial
+With --copy-trials, each trial's config.json, progress.csv, evaluations.json and trial.json
+are copied to OUT/<variant>/seed_<k>/ (what a results folder keeps; no replay buffers).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from hpc_drake.rl.evaluate import write_json
+
+THRESHOLD = 0.8  # "env steps to reach 0.8"
+TRIAL_FILES = ("config.json", "progress.csv", "evaluations.json", "trial.json")
+# Student's t, two-sided 95%, by degrees of freedom (1..30); beyond, the normal's 1.96
+_T95 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
+        2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
+        2.045, 2.042]
+
+
+def t95(dof: int) -> float:
+    return _T95[dof - 1] if 1 <= dof <= len(_T95) else 1.96
+
+
+def mean_and_ci(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over axis 0 and the half-width of its 95% t-interval (0 for a single seed)."""
+    values = np.asarray(values, dtype=float)
+    n = values.shape[0]
+    mean = values.mean(0)
+    if n < 2:
+        return mean, np.zeros_like(mean)
+    return mean, t95(n - 1) * values.std(0, ddof=1) / math.sqrt(n)
+
+
+def first_reach(steps: np.ndarray, success: np.ndarray, threshold: float = THRESHOLD) -> int | None:
+    hit = np.nonzero(np.asarray(success) >= threshold)[0]
+    return int(steps[hit[0]]) if hit.size else None
+
+
+def read_sweep(sweep_dir) -> dict:
+    """variant -> {"task", "seeds": {seed: {"steps", "success", "wall_time_s"}}}."""
+    sweep_dir = Path(sweep_dir)
+    if not sweep_dir.is_dir():
+        raise FileNotFoundError(f"sweep directory {str(sweep_dir)!r} does not exist")
+    variants: dict[str, dict] = {}
+    for evaluations in sorted(sweep_dir.glob("*/seed_*/evaluations.json")):
+        run_dir = evaluations.parent
+        variant, seed = run_dir.parent.name, int(run_dir.name.removeprefix("seed_"))
+        evals = json.loads(evaluations.read_text())["evaluations"]
+        config = json.loads((run_dir / "config.json").read_text())
+        entry = variants.setdefault(variant, {"task": task_of(config["env"]["id"]), "seeds": {}})
+        entry["seeds"][seed] = {
+            "steps": np.array([e["env_steps"] for e in evals]),
+            "success": np.array([np.nan if e["success_rate"] is None else e["success_rate"] for e in evals]),
+            "wall_time_s": _wall_time(run_dir / "progress.csv"),
+            "finished": (run_dir / "trial.json").is_file(),
+        }
+    if not variants:
+        raise FileNotFoundError(f"{sweep_dir}: no trial has a periodic evaluation yet "
+                                "(<variant>/seed_<k>/evaluations.json)")
+    return variants
+
+
+def task_of(env_id: str) -> str:
+    """hpc_drake/PickAndPlace-v0 -> PickAndPlace (the panel a variant goes in)."""
+    return env_id.split("/")[-1].rsplit("-v", 1)[0]
+
+
+def _wall_time(progress_csv: Path) -> float | None:
+    if not progress_csv.is_file():
+        return None
+    rows = progress_csv.read_text().strip().splitlines()
+    if len(rows) < 2:
+        return None
+    row = dict(zip(rows[0].split(","), rows[-1].split(",")))
+    return float(row["wall_time_s"]) if row.get("wall_time_s") else None
+
+
+def curves(variant: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, success per seed x step) on the evaluation steps every seed has reached."""
+    seeds = variant["seeds"].values()
+    common = sorted(set.intersection(*(set(s["steps"].tolist()) for s in seeds)))
+    steps = np.array(common, dtype=int)
+    success = np.array([[s["success"][list(s["steps"]).index(x)] for x in common] for s in seeds])
+    return steps, success
+
+
+def summarize(variants: dict) -> dict:
+    summary = {}
+    for name, variant in variants.items():
+        steps, success = curves(variant)
+        entry = {"task": variant["task"], "seeds": sorted(variant["seeds"]),
+                 "finished_seeds": sorted(k for k, s in variant["seeds"].items() if s["finished"])}
+        if steps.size:
+            mean, ci = mean_and_ci(success)
+            entry.update(
+                env_steps=int(steps[-1]),
+                final_success_mean=float(mean[-1]), final_success_ci95=float(ci[-1]),
+                final_success_per_seed=[float(v) for v in success[:, -1]],
+                steps_to_threshold_of_mean=first_reach(steps, mean),
+                steps_to_threshold_per_seed=[first_reach(s["steps"], s["success"])
+                                             for _, s in sorted(variant["seeds"].items())],
+            )
+        walls = [s["wall_time_s"] for s in variant["seeds"].values() if s["wall_time_s"] is not None]
+        entry["wall_time_s_mean"] = float(np.mean(walls)) if walls else None
+        summary[name] = entry
+    return summary
+
+
+def markdown(summary: dict, title: str) -> str:
+    lines = [f"# {title}", "",
+             f"Success of the periodic deterministic evaluations; mean over seeds +- the 95% t-interval; "
+             f"steps to {THRESHOLD} are where the mean curve first reaches it.", "",
+             "| task | variant | seeds | env steps | final success | per seed | steps to 0.8 | wall time / trial |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, e in sorted(summary.items(), key=lambda kv: (kv[1]["task"], kv[0])):
+        if "env_steps" not in e:
+            lines.append(f"| {e['task']} | {name} | {len(e['seeds'])} | - | - | - | - | - |")
+            continue
+        reach = e["steps_to_threshold_of_mean"]
+        wall = e["wall_time_s_mean"]
+        lines.append(
+            f"| {e['task']} | {name} | {len(e['seeds'])} ({len(e['finished_seeds'])} finished) | {e['env_steps']} "
+            f"| {e['final_success_mean']:.2f} +- {e['final_success_ci95']:.2f} "
+            f"| {', '.join(f'{v:.2f}' for v in e['final_success_per_seed'])} "
+            f"| {'not reached' if reach is None else reach} | {'-' if wall is None else f'{wall / 60:.0f} min'} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(variants: dict, png_path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = sorted({v["task"] for v in variants.values()})
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        for name, variant in sorted(variants.items()):
+            if variant["task"] != task:
+                continue
+            steps, success = curves(variant)
+            if not steps.size:
+                continue
+            mean, ci = mean_and_ci(success)
+            (line,) = ax.plot(steps, mean, label=f"{name} ({success.shape[0]} seeds)")
+            ax.fill_between(steps, np.clip(mean - ci, 0, 1), np.clip(mean + ci, 0, 1),
+                            color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_title(task)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("success rate (deterministic evaluation)")
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    png_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = png_path.with_name(png_path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(png_path)
+
+
+def plot_sweep(sweep_dir, out_dir=None, copy_trials: bool = False) -> dict:
+    sweep_dir = Path(sweep_dir)
+    out_dir = Path(out_dir) if out_dir else sweep_dir
+    variants = read_sweep(sweep_dir)
+    title = sweep_dir.resolve().name
+    summary = summarize(variants)
+    plot(variants, out_dir / "plot.png", title)
+    write_json(out_dir / "summary.json", summary)
+    (out_dir / "summary.md").write_text(markdown(summary, title))
+    if copy_trials and out_dir.resolve() != sweep_dir.resolve():
+        for run_dir in sorted(sweep_dir.glob("*/seed_*")):
+            target = out_dir / run_dir.parent.name / run_dir.name
+            target.mkdir(parents=True, exist_ok=True)
+            for name in TRIAL_FILES:
+                if (run_dir / name).is_file():
+                    shutil.copy2(run_dir / name, target / name)
+        if (sweep_dir / "sweep.toml").is_file():
+            shutil.copy2(sweep_dir / "sweep.toml", out_dir / "sweep.toml")
+    return summary
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("sweep_dir", help="a sweep's out dir (hpc-drake sweep --out)")
+    parser.add_argument("--out", metavar="DIR", help="where plot.png and the summaries go (default SWEEP_DIR)")
+    parser.add_argument("--copy-trials", action="store_true",
+                        help="also copy each trial's curve, evaluations and config to OUT")
+
+
+def run(args) -> int:
+    try:
+        summary = plot_sweep(args.sweep_dir, args.out, args.copy_trials)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"hpc-drake plot: error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out or args.sweep_dir)
+    print(markdown(summary, Path(args.sweep_dir).resolve().name), end="")
+    print(f"wrote {out / 'plot.png'}, {out / 'summary.json'}, {out / 'summary.md'}")
+    return 0

@@ -1,0 +1,257 @@
+"""`hpc-drake sweep` and `plot`: trials are train runs, restarts skip and resume, Ray stays on loopback."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hpc_drake.experiments import plot as sweep_plot
+from hpc_drake.experiments.sweep import TRIAL_DONE, run_sweep
+from hpc_drake.experiments.sweep_config import load_sweep
+from hpc_drake.rl.config import ConfigError
+
+BASE = """
+[env]
+id = "Pendulum-v1"
+
+[algo]
+name = "sac"
+hidden_sizes = [16, 16]
+batch_size = 16
+warmup_steps = 50
+
+[train]
+eval_every = 100
+eval_episodes = 1
+checkpoint_every = 50
+tensorboard = false
+"""
+
+SWEEP = """
+[sweep]
+base = "base.toml"
+seeds = [0, 1]
+total_steps = {steps}
+
+[variants.small]
+
+[variants.gamma95]
+algo.gamma = 0.95
+"""
+
+# wall-clock columns differ between any two runs; everything else must not
+WALL_COLUMNS = {"steps_per_s", "wall_time_s"}
+
+
+def _write(tmp_path, steps=200, sweep=SWEEP):
+    (tmp_path / "base.toml").write_text(BASE)
+    path = tmp_path / "s.toml"
+    path.write_text(sweep.format(steps=steps))
+    return path
+
+
+def _rows(run_dir):
+    with open(run_dir / "progress.csv") as f:
+        return [{k: v for k, v in row.items() if k not in WALL_COLUMNS} for row in csv.DictReader(f)]
+
+
+def _evals(run_dir):
+    return json.loads((run_dir / "evaluations.json").read_text())["evaluations"]
+
+
+def _listening_beyond_loopback() -> list:
+    import ipaddress
+
+    import psutil
+
+    def loopback(ip: str) -> bool:
+        address = ipaddress.ip_address(ip)
+        return address.is_loopback or bool(getattr(address, "ipv4_mapped", None) and address.ipv4_mapped.is_loopback)
+
+    found = []
+    for conn in psutil.net_connections(kind="inet"):
+        if conn.status == psutil.CONN_LISTEN and not loopback(conn.laddr.ip):
+            try:
+                name = psutil.Process(conn.pid).name() if conn.pid else "?"
+            except psutil.Error:
+                name = "?"
+            found.append((name, conn.laddr))
+    return found
+
+
+# -- the sweep file --------------------------------------------------------------------------------
+def test_sweep_file_gives_each_trial_its_config(tmp_path):
+    sweep = load_sweep(_write(tmp_path))
+    assert [t.key for t in sweep.trials()] == ["small/seed_0", "small/seed_1", "gamma95/seed_0", "gamma95/seed_1"]
+    trial = sweep.trials()[3]
+    config = sweep.trial_config(trial, tmp_path / "out")
+    assert config.algo.gamma == 0.95 and config.train.seed == 1 and config.train.total_steps == 200
+    assert config.train.out_dir == str(tmp_path / "out" / "gamma95" / "seed_1")
+    assert config.algo.hidden_sizes == [16, 16]  # the rest comes from the base config
+    assert sweep.trial_config(sweep.trials()[0], tmp_path).algo.gamma == 0.99
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\nbudget = 3\n[variants.a]\n", "unknown field(s) ['budget'] in [sweep]"),
+    ("[sweep]\nbase = 'base.toml'\ntotal_steps = 10\n[variants.a]\n", "missing the required field 'seeds'"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0, 0]\ntotal_steps = 10\n[variants.a]\n", "lists a seed twice"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 0\n[variants.a]\n", "'total_steps' must be an integer >= 1"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n", "no variants"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nalgo.gama = 0.9\n",
+     "unknown field(s) ['gama'] in [algo]"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\ntrain.seed = 3\n",
+     "[train] ['seed'] are set by the sweep"),
+    ("[sweep]\nbase = 'missing.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\n", "does not exist"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nlr = 3\n", "unknown field(s) ['lr']"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.'a b']\n", "a variant name is a directory name"),
+])
+def test_bad_sweep_files_name_the_field(tmp_path, text, message):
+    (tmp_path / "base.toml").write_text(BASE)
+    (tmp_path / "bad.toml").write_text(text)
+    with pytest.raises(ConfigError) as err:
+        load_sweep(tmp_path / "bad.toml")
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_sweep_cli_error_is_one_line(tmp_path):
+    (tmp_path / "base.toml").write_text(BASE)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nalgo.gama = 1\n")
+    out = subprocess.run([sys.executable, "-m", "hpc_drake.cli", "sweep", str(bad)], capture_output=True, text=True)
+    assert out.returncode == 2
+    assert out.stderr.strip().count("\n") == 0 and "'gama'" in out.stderr
+
+
+# -- running it ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def straight_sweep(tmp_path_factory):
+    """2 variants x 2 seeds x 200 steps, uninterrupted, on the embedded local Ray."""
+    tmp = tmp_path_factory.mktemp("straight")
+    sweep = load_sweep(_write(tmp))
+    lines = []
+    records = run_sweep(sweep, tmp / "out", max_concurrent=2, progress_every=0, log=lines.append)
+    return tmp / "out", records, lines
+
+
+def test_sweep_runs_every_trial_as_a_train_run(straight_sweep):
+    out, records, lines = straight_sweep
+    assert sorted(records) == ["gamma95/seed_0", "gamma95/seed_1", "small/seed_0", "small/seed_1"]
+    for key, record in records.items():
+        run_dir = out / key
+        assert record["env_steps"] == 200
+        for name in ("config.json", "progress.csv", "evaluations.json", "train_state.pt", "best", "last"):
+            assert (run_dir / name).exists(), (key, name)
+        config = json.loads((run_dir / "config.json").read_text())
+        assert config["train"]["seed"] == int(key[-1])
+        assert config["algo"]["gamma"] == (0.95 if key.startswith("gamma95") else 0.99)
+        assert [e["env_steps"] for e in _evals(run_dir)] == [100, 200]
+    assert any("4 trials" in line for line in lines)
+
+
+def test_trials_equal_a_plain_train_run(straight_sweep, tmp_path):
+    """A trial is the train command's code path: the same seed and config give the same curve."""
+    from hpc_drake.rl.config import config_from_dict
+    from hpc_drake.rl.trainer import Trainer
+
+    out, _, _ = straight_sweep
+    saved = json.loads((out / "small" / "seed_1" / "config.json").read_text())
+    saved.pop("name")
+    config = config_from_dict(saved)
+    config.train.out_dir = str(tmp_path / "plain")
+    Trainer(config).train()
+    assert _rows(tmp_path / "plain") == _rows(out / "small" / "seed_1")
+
+
+def test_nothing_listens_beyond_loopback_while_ray_runs(tmp_path):
+    from hpc_drake.experiments.sweep import init_ray
+    import ray
+
+    before = set(_listening_beyond_loopback())
+    init_ray(None, 1)
+    try:
+        assert ray.get(ray.remote(lambda: 1).remote()) == 1
+        assert set(_listening_beyond_loopback()) - before == set()
+    finally:
+        ray.shutdown()
+
+
+def test_killed_sweep_skips_finished_trials_and_resumes_the_others(straight_sweep, tmp_path):
+    sweep_path = _write(tmp_path, sweep=SWEEP.replace("seeds = [0, 1]", "seeds = [0, 1]"))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "hpc_drake.cli", "sweep", str(sweep_path), "--out", str(out),
+           "--max-concurrent", "1", "--progress-every", "0"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    first = out / "small" / "seed_0" / TRIAL_DONE
+    second = out / "small" / "seed_1" / "train_state.pt"
+    deadline = time.time() + 240
+    while not (first.exists() and second.exists()) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep, its Ray and its trials, mid-trial
+    proc.wait()
+    assert first.exists() and second.exists(), "the sweep did not get far enough to be interrupted"
+    assert not (out / "gamma95" / "seed_1" / TRIAL_DONE).exists()
+    done_before = first.stat().st_mtime_ns
+
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "small/seed_0: finished, skipped" in again.stdout
+    assert first.stat().st_mtime_ns == done_before  # not rerun
+    straight, _, _ = straight_sweep
+    for key in ("small/seed_0", "small/seed_1", "gamma95/seed_0", "gamma95/seed_1"):
+        assert _rows(out / key) == _rows(straight / key), key
+        assert _evals(out / key) == _evals(straight / key), key
+
+
+def test_trials_are_placed_on_every_node_of_a_cluster(tmp_path):
+    from hpc_drake.experiments.sweep import keep_ray_on_loopback
+    from ray.cluster_utils import Cluster
+
+    keep_ray_on_loopback()
+    before = set(_listening_beyond_loopback())
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    try:
+        cluster.add_node(num_cpus=1)
+        assert set(_listening_beyond_loopback()) - before == set()
+        sweep = load_sweep(_write(tmp_path, steps=100, sweep=SWEEP.replace("[variants.gamma95]\nalgo.gamma = 0.95\n", "")))
+        records = run_sweep(sweep, tmp_path / "out", address=cluster.address, max_concurrent=2,
+                            progress_every=0, log=lambda line: None)
+    finally:
+        cluster.shutdown()
+    assert len(records) == 2
+    assert len({r["node_id"] for r in records.values()}) == 2
+
+
+# -- plots and summaries ---------------------------------------------------------------------------
+def test_mean_and_ci_by_hand():
+    mean, ci = sweep_plot.mean_and_ci([[0.0, 1.0], [1.0, 1.0], [0.5, 1.0]])
+    assert mean.tolist() == [0.5, 1.0]
+    assert ci[0] == pytest.approx(4.303 * 0.5 / 3 ** 0.5) and ci[1] == 0.0
+    assert sweep_plot.first_reach([10, 20, 30], [0.5, 0.85, 0.7]) == 20
+    assert sweep_plot.first_reach([10, 20], [0.5, 0.7]) is None
+
+
+def test_plot_has_one_curve_per_variant_per_panel(straight_sweep, tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    out, _, _ = straight_sweep
+    figures = []
+    real_close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig=None: figures.append(fig))
+    summary = sweep_plot.plot_sweep(out, tmp_path / "res", copy_trials=True)
+    monkeypatch.setattr(plt, "close", real_close)
+    (fig,) = figures
+    (ax,) = fig.axes  # one task (Pendulum): one panel
+    assert ax.get_title() == "Pendulum"
+    assert sorted(line.get_label() for line in ax.get_lines()) == ["gamma95 (2 seeds)", "small (2 seeds)"]
+    assert (tmp_path / "res" / "plot.png").stat().st_size > 0
+    assert summary["small"]["env_steps"] == 200 and summary["small"]["seeds"] == [0, 1]
+    assert "| Pendulum | small | 2 (2 finished) | 200 |" in (tmp_path / "res" / "summary.md").read_text()
+    copied = tmp_path / "res" / "small" / "seed_0"
+    assert sorted(p.name for p in copied.iterdir()) == sorted(sweep_plot.TRIAL_FILES)
+    real_close(fig)
