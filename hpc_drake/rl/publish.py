@@ -67,7 +67,7 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
     returns = np.array([float(r["episode_return"]) for r in rows])
     success = np.array([float(r["success"] or 0) for r in rows])
     kernel = np.ones(min(window, len(rows))) / min(window, len(rows))
-    q_rows = [(float(r["env_steps"]), float(r["q_max"]), float(r["q_bound"])) for r in rows
+    q_rows = [(float(r["env_steps"]), float(r["q"]), float(r["q_max"]), float(r["q_bound"])) for r in rows
               if r.get("q_max") and r.get("q_bound")]
     fig, axes = plt.subplots(3 if q_rows else 2, 1, figsize=(7, 7.5 if q_rows else 5), sharex=True)
     ax1, ax2 = axes[:2]
@@ -79,7 +79,8 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
     ax2.set_ylabel("success rate (training)")
     ax2.set_ylim(-0.05, 1.05)
     if q_rows:  # an overestimating critic shows as q_max above the bound
-        q_steps, q_max, q_bound = np.array(q_rows).T
+        q_steps, q_mean, q_max, q_bound = np.array(q_rows).T
+        axes[2].plot(q_steps, q_mean, lw=0.8, label="mean Q estimate")
         axes[2].plot(q_steps, q_max, lw=0.8, label="largest Q estimate")
         axes[2].plot(q_steps, q_bound, lw=0.8, color="k", ls="--", label="bound from the returns seen")
         axes[2].set_yscale("symlog", linthresh=10.0)
