@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from hpc_drake.rl.evaluate import write_json
+from hpc_drake.rl.publish import save_figure
 
 THRESHOLD = 0.8  # "env steps to reach 0.8"
 TRIAL_FILES = ("config.json", "progress.csv", "evaluations.json", "trial.json")
@@ -167,12 +168,7 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
-    png_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = png_path.with_name(png_path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(png_path)
+    save_figure(fig, png_path)
 
 
 def plot_sweep(sweep_dir, out_dir=None, copy_trials: bool = False) -> dict:

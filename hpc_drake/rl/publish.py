@@ -88,6 +88,13 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
         axes[2].legend(loc="lower right")
     axes[-1].set_xlabel("env steps")
     fig.suptitle(title)
+    save_figure(fig, png_path)
+
+
+def save_figure(fig, png_path: Path) -> None:
+    """Lay out, write to a temporary sibling, rename over png_path, close the figure."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     png_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = png_path.with_name(png_path.name + ".tmp.png")
