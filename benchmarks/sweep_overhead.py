@@ -37,6 +37,7 @@ def by_hand(steps: int, seeds: list[int], out: Path) -> float:
 
 
 def swept(steps: int, seeds: list[int], out: Path, concurrent: int) -> float:
+    out.mkdir(parents=True, exist_ok=True)
     sweep = out / "bench.toml"
     sweep.write_text(f'[sweep]\nbase = "{BASE}"\nseeds = {seeds}\ntotal_steps = {steps}\n[variants.sac]\n')
     start = time.perf_counter()
@@ -58,7 +59,8 @@ def main() -> None:
         parallel = swept(args.steps, seeds, tmp / "parallel", 2)
     print(f"{args.trials} trials x {args.steps} env steps (SAC, Pendulum-v1)")
     print(f"  by hand, one after another:  {hand:7.1f} s")
-    print(f"  sweep, 1 at a time:          {serial:7.1f} s  overhead {100 * (serial - hand) / hand:+.1f}% (goal < 5%)")
+    print(f"  sweep, 1 at a time:          {serial:7.1f} s  overhead {serial - hand:+.1f} s, "
+          f"{100 * (serial - hand) / hand:+.1f}% of these short trials (goal < 5%)")
     print(f"  sweep, 2 at a time:          {parallel:7.1f} s  speed-up {serial / parallel:.2f}x over 1 at a time")
 
 
