@@ -32,12 +32,10 @@ from pathlib import Path
 
 from hpc_drake.experiments.sweep_config import Sweep, Trial, load_sweep
 from hpc_drake.rl.config import ConfigError, config_from_dict
+from hpc_drake.rl.trainer import CHECKPOINT_NAME, RESUMABLE_CHANGES
 
 TRIAL_DONE = "trial.json"
 LOOPBACK_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
-# train-config fields a resumed trial may differ in (the trainer's own list, plus what the
-# sweep sets per trial)
-from hpc_drake.rl.trainer import CHECKPOINT_NAME, RESUMABLE_CHANGES  # noqa: E402
 
 
 def default_out_dir(sweep: Sweep) -> Path:
