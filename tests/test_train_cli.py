@@ -125,6 +125,9 @@ def test_exported_policy_evaluates_through_the_cli(config_path, tmp_path, capsys
     result = json.loads(out.read_text())
     assert result["episodes"] == 2 and result["mean_length"] == 200 and result["success_rate"] is None
     assert "mean return" in capsys.readouterr().out
+    # results replay bit for bit only on the same CPU and libraries: the JSON says which
+    assert result["platform"]["numpy"] == np.__version__ and result["platform"]["torch"] == torch.__version__
+    assert result["platform"]["cpu"]
 
 
 def test_evaluation_seeds_are_disjoint_from_training_seeds():

@@ -12,6 +12,7 @@ import json
 import math
 import numbers
 import os
+import platform
 import sys
 import tempfile
 import time
@@ -136,7 +137,26 @@ def run_checkpoint(directory, module, metadata, env, episodes: int, seed: int, o
     env_id = _meta(metadata, "extra")["env_id"]
     result = evaluate_policy(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), episodes, seed,
                              on_episode)
-    return {"checkpoint": str(directory), "env_id": env_id, "kind": kind, **result}
+    return {"checkpoint": str(directory), "env_id": env_id, "kind": kind, **result, "platform": platform_record()}
+
+
+def platform_record() -> dict:
+    """The CPU and the numeric libraries an evaluation ran on. Episodes replay bit for bit on one
+    machine and library set, but not across them: the same code and seeds gave returns that
+    differ in the third digit on another CPU, and episodes that sit on a knife edge (a box let
+    go at the edge of the pads) succeed on one and fail on the other."""
+    from importlib.metadata import version
+
+    import torch
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"cpu": cpu, "python": platform.python_version(), "numpy": np.__version__,
+            "torch": torch.__version__, "drake": version("drake")}
 
 
 def write_json(path, data) -> None:
