@@ -305,6 +305,44 @@ def test_plot_counts_held_actions_in_policy_steps(tmp_path):
     assert summary["Picking/every"]["steps"] == 10000 and summary["Picking/held"]["budget"] == 9990
 
 
+def _progress(run, episodes):
+    """progress.csv with a row per (end step, success) training episode."""
+    rows = ["env_steps,episodes,episode_return,success"] + [
+        f"{end},{i + 1},0.0,{'' if ok is None else ok}" for i, (end, ok) in enumerate(episodes)]
+    (run / "progress.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_training_curve_bins_episodes_by_hand(tmp_path):
+    """Training episodes' success per 1/bins of the budget; an empty bin repeats the seed's last;
+    steps to 0.8 count only bins after the warm-up."""
+    for seed, episodes in ((0, [(400, 1), (900, 0), (1500, 1), (3000, 1)]), (1, [(1000, 0), (2600, 1), (3000, 1)])):
+        run = tmp_path / "hpc" / f"seed_{seed}"
+        run.mkdir(parents=True)
+        (run / "config.json").write_text(json.dumps({"env": {"id": "hpc_drake/Picking-v0", "kwargs": {}},
+                                                     "algo": {"warmup_steps": 1000}, "train": {"total_steps": 3000}}))
+        (run / "evaluations.json").write_text(json.dumps({"evaluations": [{"env_steps": 3000, "success_rate": 1.0}]}))
+        _progress(run, episodes)
+    variant = sweep_plot.read_sweep(tmp_path)["Picking/hpc"]
+    steps, success = sweep_plot.training_curve(variant, bins=3)
+    assert steps.tolist() == [1000, 2000, 3000]
+    assert success.tolist() == [[0.5, 1.0, 1.0], [0.0, 0.0, 1.0]]
+    entry = sweep_plot.summarize({"Picking/hpc": variant})["Picking/hpc"]
+    assert entry["training_final_success_mean"] == 1.0
+    kept_steps, kept = sweep_plot.after_warmup(variant, steps, success.mean(0))
+    assert kept_steps.tolist() == [2000, 3000] and sweep_plot.first_reach(kept_steps, kept) == 3000
+
+
+def test_training_curve_is_empty_without_a_success_signal(tmp_path):
+    run = tmp_path / "small" / "seed_0"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"env": {"id": "Pendulum-v1", "kwargs": {}}, "train": {"total_steps": 200}}))
+    (run / "evaluations.json").write_text(json.dumps({"evaluations": [{"env_steps": 200, "success_rate": None}]}))
+    _progress(run, [(200, None)])
+    variant = sweep_plot.read_sweep(tmp_path)["Pendulum/small"]
+    steps, _ = sweep_plot.training_curve(variant)
+    assert steps.size == 0 and "training_final_success_mean" not in sweep_plot.summarize({"x": variant})["x"]
+
+
 def test_plot_merges_sweeps_and_refuses_unequal_budgets(tmp_path):
     _fake_trial(tmp_path / "a", "hpc", {}, 10000, [5000, 10000])
     _fake_trial(tmp_path / "b", "mcp", {}, 10000, [5000, 10000], rates=(0.1, 0.2))

@@ -8,7 +8,10 @@ task's HPC seeds serve every panel of that task); a panel must compare equal bud
 Reads each trial's periodic deterministic evaluations (DIR/<variant>/seed_<k>/evaluations.json)
 and writes to --out (default SWEEP_DIR):
     plot.png       success rate against 50 ms steps: the mean over seeds and its 95% confidence
-                   band (Student's t over seeds), one curve per variant, one panel per task
+                   band (Student's t over seeds), one curve per variant, one panel per task; below,
+                   where the env reports success, the training episodes' success rate (sampled
+                   actions, warm-up included) in TRAINING_BINS bins of the budget, from each
+                   trial's progress.csv: the early learning the periodic evaluations step over
     summary.json   per "Task/variant": its task, seeds, final success (mean, CI), 50 ms steps to
     summary.md     first reach 0.8 (of the mean curve, and per seed), budget, wall time per trial
 With --copy-trials, each trial's config.json, progress.csv, evaluations.json and trial.json
@@ -20,6 +23,7 @@ decision_interval = k policy steps has its env steps counted k times (as its swe
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import shutil
@@ -34,6 +38,7 @@ from hpc_drake.rl.evaluate import write_json
 from hpc_drake.rl.publish import save_figure
 
 THRESHOLD = 0.8  # "steps to reach 0.8"
+TRAINING_BINS = 30  # the training-episode curve: the budget in this many bins (1000 steps of 30k)
 TRIAL_FILES = ("config.json", "progress.csv", "evaluations.json", "trial.json", HELD_OUT_FILE)
 # Student's t, two-sided 95%, by degrees of freedom (1..30); beyond, the normal's 1.96
 _T95 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
@@ -80,6 +85,8 @@ def read_sweep(sweep_dir) -> dict:
             "success": np.array([np.nan if e["success_rate"] is None else e["success_rate"] for e in evals]),
             "wall_time_s": _wall_time(run_dir / "progress.csv"),
             "finished": (run_dir / "trial.json").is_file(),
+            "training": _training_episodes(run_dir / "progress.csv", k),
+            "warmup": int(config.get("algo", {}).get("warmup_steps", 0)) * k,  # 50 ms steps
             "held_out": _held_out_rate(run_dir),
         }
     if not variants:
@@ -91,6 +98,52 @@ def read_sweep(sweep_dir) -> dict:
 def _held_out_rate(run_dir: Path) -> float | None:
     path = run_dir / HELD_OUT_FILE
     return json.loads(path.read_text())["success_rate"] if path.is_file() else None
+
+
+def _training_episodes(progress_csv: Path, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(end step in 50 ms steps, success 0/1) of every training episode progress.csv logged
+    (a row per episode); empty where the env reports no success (e.g. Pendulum)."""
+    ends, success = [], []
+    if progress_csv.is_file():
+        with progress_csv.open(newline="") as f:
+            for row in csv.DictReader(f):
+                if row.get("success") not in (None, ""):
+                    ends.append(int(row["env_steps"]) * k)
+                    success.append(float(row["success"]))
+    return np.array(ends, dtype=int), np.array(success, dtype=float)
+
+
+def training_curve(variant: dict, bins: int = TRAINING_BINS) -> tuple[np.ndarray, np.ndarray]:
+    """(bin ends, training success per seed x bin): the mean success of the episodes that ended
+    in each 1/bins of the budget, on the bins every seed has finished; a bin where a seed ended
+    no episode (episodes longer than a bin) takes that seed's previous bin."""
+    seeds = list(variant["seeds"].values())
+    if not seeds or any(s["training"][0].size == 0 for s in seeds):
+        return np.array([], dtype=int), np.zeros((len(seeds), 0))
+    budget = max(s["budget"] for s in seeds)
+    ends = np.linspace(0, budget, bins + 1)[1:]
+    reached = min(int(s["training"][0][-1]) for s in seeds)
+    ends = ends[ends <= reached]
+    rows = []
+    for s in seeds:
+        episode_end, success = s["training"]
+        which = np.searchsorted(ends, episode_end, side="left")  # episode ending at e -> first bin end >= e
+        row, previous = [], np.nan
+        for i in range(ends.size):
+            hit = success[which == i]
+            previous = hit.mean() if hit.size else previous
+            row.append(previous)
+        rows.append(row)
+    return ends.round().astype(int), np.array(rows, dtype=float).reshape(len(seeds), ends.size)
+
+
+def after_warmup(variant: dict, steps: np.ndarray, values: np.ndarray):
+    """The bins that start after every seed's warm-up: warm-up episodes run random (or held
+    random) actions, and their successes are not the learner's."""
+    warmup = max(s["warmup"] for s in variant["seeds"].values())
+    width = steps[0] if steps.size else 0
+    keep = steps - width >= warmup
+    return steps[keep], np.asarray(values)[keep]
 
 
 def task_of(env_id: str) -> str:
@@ -134,6 +187,12 @@ def summarize(variants: dict) -> dict:
                 steps_to_threshold_per_seed=[first_reach(s["steps"], s["success"])
                                              for _, s in sorted(variant["seeds"].items())],
             )
+        t_steps, t_success = training_curve(variant)
+        if t_steps.size:  # (bins before a seed's first episode end are NaN: never "reached")
+            mean, ci = mean_and_ci(t_success)
+            entry.update(training_final_success_mean=float(mean[-1]), training_final_success_ci95=float(ci[-1]),
+                         training_steps_to_threshold_of_mean=first_reach(*after_warmup(variant, t_steps, mean)),
+                         training_bin_steps=int(t_steps[0]))
         held = {k: s["held_out"] for k, s in sorted(variant["seeds"].items()) if s["held_out"] is not None}
         # (an env without a success signal has held-out returns only: no success row)
         if held:
@@ -150,13 +209,15 @@ def markdown(summary: dict, title: str) -> str:
     lines = [f"# {title}", "",
              f"Final success: the last periodic deterministic evaluation during training; held out: each "
              f"trial's last policy on the held-out episodes (`hpc-drake held-out`); both the mean over seeds "
-             f"+- the 95% t-interval. Steps to {THRESHOLD}: where the mean curve first reaches it.", "",
+             f"+- the 95% t-interval. Steps to {THRESHOLD}: where the mean curve first reaches it, of the periodic "
+             f"evaluations and of the training episodes' success (sampled actions, in 1/{TRAINING_BINS} of the "
+             f"budget, bins after the warm-up).", "",
              "| task | variant | seeds | steps / budget (50 ms) | final success | per seed | held out | per seed "
-             "| steps to 0.8 | wall time / trial |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| steps to 0.8 | wall time / trial | steps to 0.8 (training episodes) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in sorted(summary.items(), key=lambda kv: (kv[1]["task"], kv[0])):
         if "steps" not in e:
-            lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} | - | - | - | - | - | - | - |")
+            lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} | - | - | - | - | - | - | - | - |")
             continue
         reach = e["steps_to_threshold_of_mean"]
         wall = e["wall_time_s_mean"]
@@ -165,8 +226,16 @@ def markdown(summary: dict, title: str) -> str:
             f"| {e['final_success_mean']:.2f} +- {e['final_success_ci95']:.2f} "
             f"| {', '.join(f'{v:.2f}' for v in e['final_success_per_seed'])} "
             f"| {_held_out_cells(e)} "
-            f"| {'not reached' if reach is None else reach} | {'-' if wall is None else f'{wall / 60:.0f} min'} |")
+            f"| {'not reached' if reach is None else reach} | {'-' if wall is None else f'{wall / 60:.0f} min'} "
+            f"| {_training_reach_cell(e)} |")
     return "\n".join(lines) + "\n"
+
+
+def _training_reach_cell(e: dict) -> str:
+    if "training_final_success_mean" not in e:
+        return "-"
+    reach = e["training_steps_to_threshold_of_mean"]
+    return "not reached" if reach is None else str(reach)
 
 
 def _held_out_cells(e: dict) -> str:
@@ -183,7 +252,9 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     tasks = sorted({v["task"] for v in variants.values()})
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
+    training = {name: training_curve(v) for name, v in variants.items()}
+    rows = 2 if any(steps.size for steps, _ in training.values()) else 1
+    fig, axes = plt.subplots(rows, len(tasks), figsize=(5 * len(tasks), 3.8 * rows), squeeze=False)
     for ax, task in zip(axes[0], tasks):
         for name, variant in sorted(variants.items()):
             if variant["task"] != task:
@@ -198,6 +269,23 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
         ax.set_title(task)
         ax.set_xlabel("policy steps (50 ms)")
         ax.set_ylabel("success rate (deterministic evaluation)")
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    for ax, task in zip(axes[1] if rows == 2 else [], tasks):
+        for name, variant in sorted(variants.items()):
+            steps, success = training[name]
+            if variant["task"] != task or not steps.size:
+                continue
+            mean, ci = mean_and_ci(success)
+            (line,) = ax.plot(steps, mean, label=f"{variant['variant']} ({success.shape[0]} seeds)")
+            ax.fill_between(steps, np.clip(mean - ci, 0, 1), np.clip(mean + ci, 0, 1),
+                            color=line.get_color(), alpha=0.2, lw=0)
+            warmup = max(s["warmup"] for s in variant["seeds"].values())
+            ax.axvline(warmup, color=line.get_color(), ls=":", lw=1)  # warm-up ends
+        ax.set_title(f"{task}: training episodes (dotted: warm-up ends)")
+        ax.set_xlabel("policy steps (50 ms)")
+        ax.set_ylabel(f"success rate (sampled, 1/{TRAINING_BINS} of the budget)")
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
