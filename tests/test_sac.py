@@ -150,6 +150,59 @@ def test_state_dict_round_trip_continues_identically():
     assert a.alpha == b.alpha
 
 
+
+def _reference_update():
+    """benchmarks/learner_speed.py's copy of SAC.update before its rewrite (a2c0933)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "learner_speed.py"
+    spec = importlib.util.spec_from_file_location("learner_speed", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.reference_update
+
+
+@pytest.mark.parametrize("kind", ["sac", "meta_sac", "fixed_alpha"])
+def test_update_is_bit_identical_to_the_update_before_its_rewrite(kind):
+    """Same operations in the same order (gradients handed to the fused Adam kernel directly,
+    the logged scalars converted at once): parameters, optimiser state and losses equal to the
+    last bit after 20 updates from the same seed."""
+    from hpc_drake.rl.meta_sac import MetaSAC, MetaSACConfig
+
+    reference_update = _reference_update()
+    act_dim = 3
+
+    def make():
+        torch.manual_seed(0)
+        if kind == "meta_sac":
+            agent = MetaSAC(5, act_dim, MetaSACConfig(hidden_sizes=[32, 32], batch_size=64))
+        else:
+            agent = SAC(5, act_dim, SACConfig(hidden_sizes=[32, 32], batch_size=64, learn_alpha=kind == "sac"))
+        agent.set_observation_statistics(np.linspace(-1, 1, 5), np.linspace(0.5, 2, 5))
+        return agent
+
+    ours, before = make(), make()
+    rng = np.random.default_rng(0)
+    for n in range(20):
+        action = rng.dirichlet(np.ones(act_dim), 64) if kind == "meta_sac" else rng.uniform(-1, 1, (64, act_dim))
+        batch = {"obs": rng.normal(size=(64, 5)), "action": action, "reward": rng.normal(size=64),
+                 "next_obs": rng.normal(size=(64, 5)), "done": rng.integers(0, 2, 64), "discount": np.full(64, 0.99)}
+        batch = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in batch.items()}
+        torch.manual_seed(n)
+        losses = ours.update(batch)
+        torch.manual_seed(n)
+        assert losses == reference_update(before, batch)
+    assert ("alpha_loss" in losses) == (kind != "fixed_alpha")
+    for a, b in ((ours.actor, before.actor), (ours.critic, before.critic), (ours.critic_target, before.critic_target)):
+        for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values()):
+            assert torch.equal(pa, pb), name
+    assert torch.equal(ours.log_alpha, before.log_alpha)
+    for opt_a, opt_b in ((ours.critic_opt, before.critic_opt), (ours.actor_opt, before.actor_opt)):
+        for state_a, state_b in zip(opt_a.state.values(), opt_b.state.values()):
+            assert all(torch.equal(state_a[k], state_b[k]) for k in ("step", "exp_avg", "exp_avg_sq"))
+    assert ours.updates == before.updates == 20
+
 def test_observation_statistics_reach_actor_and_critics():
     agent = SAC(2, 1, SACConfig(hidden_sizes=[8]))
     agent.set_observation_statistics([1.0, -2.0], [2.0, 0.5])

@@ -53,6 +53,34 @@ def squashed_gaussian_log_prob(mean: torch.Tensor, log_std: torch.Tensor, u: tor
     return (-0.5 * z.square() - log_std - 0.5 * LOG_2PI - tanh_log_det_jacobian(u)).sum(-1)
 
 
+def adam_step(optimizer: torch.optim.Adam, grads) -> None:
+    """optimizer.step() with these gradients (one per parameter of its single group), through the
+    fused kernel that torch.optim.Adam(fused=True) itself runs, without the per-call Python work
+    around it (hooks, grouping the tensors by device and dtype: about 0.2 ms a call, three calls per
+    update). The state stays the optimizer's own, so its state_dict and checkpoints are unchanged;
+    the first step is the optimizer's (it creates the state)."""
+    (group,) = optimizer.param_groups
+    params = group["params"]
+    if group["amsgrad"] or group["maximize"] or group["weight_decay"] or group.get("decoupled_weight_decay"):
+        raise ValueError("adam_step runs plain Adam only (no amsgrad, maximize or weight decay)")
+    if not optimizer.state:
+        for p, g in zip(params, grads, strict=True):
+            p.grad = g
+        optimizer.step()
+        for p in params:
+            p.grad = None
+        return
+    states = [optimizer.state[p] for p in params]
+    steps = [state["step"] for state in states]
+    torch._foreach_add_(steps, 1)
+    beta1, beta2 = group["betas"]
+    torch._fused_adam_(
+        params, list(grads), [state["exp_avg"] for state in states], [state["exp_avg_sq"] for state in states],
+        [], steps, lr=group["lr"], beta1=beta1, beta2=beta2, weight_decay=0.0, eps=group["eps"],
+        amsgrad=False, maximize=False,
+    )
+
+
 @dataclass
 class SACConfig:
     """Hyperparameters of SAC (the [algo] table of a training config)."""
@@ -171,32 +199,32 @@ class SAC:
             target = reward + discount * (1.0 - done) * (next_q + alpha * next_entropy)
         q = self.critic(obs, action)  # (2, B)
         critic_loss = 0.5 * (q - target).square().mean(1).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        self.critic_opt.step()
+        # autograd.grad hands the gradients straight to Adam: no .grad to accumulate into or zero
+        adam_step(self.critic_opt, torch.autograd.grad(critic_loss, self._critic_params))
 
         new_action, entropy = self._act_with_entropy(obs)
         q_new = self.critic(obs, new_action).min(0).values
         actor_loss = -(q_new + alpha * entropy).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward(inputs=self._actor_params)  # no wasted gradients into the critics
-        self.actor_opt.step()
+        # gradients for the actor only: none wasted on the critics' weights
+        adam_step(self.actor_opt, torch.autograd.grad(actor_loss, self._actor_params))
 
         entropy = entropy.detach()
-        losses = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item()}
         if self.config.learn_alpha:
             alpha_loss = (self.log_alpha * (entropy - self.target_entropy)).mean()
             self.alpha_opt.zero_grad(set_to_none=True)
             alpha_loss.backward()
             self.alpha_opt.step()
-            losses["alpha_loss"] = alpha_loss.item()
 
         with torch.no_grad():
             torch._foreach_lerp_(self._target_params, self._critic_params, self.config.tau)
         self.updates += 1
-        losses.update(alpha=float(alpha), entropy=entropy.mean().item(), q=q.mean().item(),
-                      q_max=q.min(0).values.max().item())
-        return losses
+        # the logged scalars in one conversion (each .item() is a call of its own)
+        q = q.detach()
+        losses = {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach()}
+        if self.config.learn_alpha:
+            losses["alpha_loss"] = alpha_loss.detach()
+        losses.update(alpha=alpha, entropy=entropy.mean(), q=q.mean(), q_max=q.min(0).values.max())
+        return dict(zip(losses, torch.stack(list(losses.values())).tolist()))
 
     def set_observation_statistics(self, mean, std) -> None:
         """Freeze obs mean/std into the actor and both critics (same numbers everywhere)."""
