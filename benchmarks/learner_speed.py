@@ -131,8 +131,8 @@ def _sb3(obs_dim: int, act_dim: int):
             return obs, float(self.np_random.normal()), False, False, {}
 
     model = SB3SAC("MlpPolicy", Sizes(), policy_kwargs=dict(net_arch=[256, 256]), batch_size=256,
-                   learning_starts=0, seed=0, device="cpu", verbose=0)
-    model.learn(1_000)  # fills its buffer and sets up its logger
+                   learning_starts=1_000, seed=0, device="cpu", verbose=0)
+    model.learn(1_000)  # fills its buffer and sets up its logger, no gradient steps yet
     return lambda: model.train(gradient_steps=1, batch_size=256)
 
 
