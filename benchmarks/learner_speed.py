@@ -19,6 +19,11 @@ buffer too):
 The machine may be shared: the contenders run in alternating rounds in this one process, and
 each round's figure is this process's CPU time per step; medians and minima over the rounds,
 and ratios of the medians.
+
+Also printed: one 256 x 256 x 256 matrix product on this core. A step needs 16 of them
+whoever computes it (the hidden layers at batch 256: the target's actor and twin critics 3, the
+critic loss's forward and backward 6, the actor loss's actor, critics and backward 7), which
+bounds the step from below.
 """
 
 from __future__ import annotations
@@ -193,12 +198,25 @@ def measure(rounds: int = 7, steps: int = 30) -> list[tuple[str, dict[str, float
     return results
 
 
+def matmul_ms(repeats: int = 200) -> float:
+    """CPU ms of one 256 x 256 x 256 float32 matrix product on one thread (the best of 5 runs)."""
+    torch.set_num_threads(1)
+    a, b = torch.randn(256, 256), torch.randn(256, 256)
+    runs = []
+    for _ in range(5):
+        runs.append(_cpu_ms(lambda: a @ b, repeats))
+    return min(runs)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--steps", type=int, default=30, help="gradient steps per contender and round")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; torch {torch.__version__}, one thread")
+    ms = matmul_ms()
+    print(f"one 256 x 256 x 256 matrix product: {ms:.2f} ms ({2 * 256**3 / ms / 1e6:.0f} GFLOP/s); "
+          f"the 16 of a gradient step: {16 * ms:.1f} ms")
     measure(args.rounds, args.steps)
     return 0
 

@@ -18,6 +18,9 @@ Rows, each against its goal (issue 18):
                training runs), sampled and mean composition: steps/s and the cost over the
                bare station replaying the same trajectory (env_speed.py)  goal >= 350 steps/s, <= 1.25x
                (the scripted policies beside them, for reference)
+  learner      one SAC gradient step, [256, 256], batch 256, one thread, against stable-baselines3's
+               at the same sizes (learner_speed.py: flat SAC at obs 20 / act 7, picking's
+               meta-SAC at its env's sizes)                                 goal <= 0.5x SB3
 Absolute goals (ms, steps/s) were set on another machine's free core, where the plant alone
 took 1.07 ms per 50 ms step. This machine's figures are printed as measured and scaled to that
 core by the plant alone's time here over 1.07 ms (the plant's code is the same; Python code
@@ -45,6 +48,7 @@ torch.set_num_threads(1)
 
 import composition_speed  # noqa: E402
 import env_speed  # noqa: E402
+import learner_speed  # noqa: E402
 import osc_tracking  # noqa: E402
 import sim_speed  # noqa: E402
 
@@ -148,12 +152,26 @@ def meta_envs(table: Table, plant_seconds: float, steps: int, repeats: int, only
                   (scale / cost >= 350 and cost / replay <= 1.25) if shipped else None)
 
 
+def learner(table: Table, rounds: int, steps: int) -> None:
+    for case, med in learner_speed.measure(rounds, steps):
+        before = f"before its rewrite {med['before']:.1f} ms"
+        if "sb3" not in med:
+            table.add(f"one gradient step, {case}", f"{med['ours']:.1f} ms ({before}; SB3 not installed)")
+            continue
+        ratio = med["ours"] / med["sb3"]
+        table.add(f"one gradient step, {case}: ours, SB3",
+                  f"{med['ours']:.1f} ms, {med['sb3']:.1f} ms = {ratio:.2f}x SB3 ({before} = "
+                  f"{med['before'] / med['sb3']:.2f}x)", "<= 0.5x SB3", ratio <= 0.5)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300, help="env steps per timed run")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per plant/station run")
     parser.add_argument("--only-envs", default="", help="only the meta env cases whose label contains this")
+    parser.add_argument("--learner-rounds", type=int, default=5, help="alternating rounds of the gradient-step timing")
+    parser.add_argument("--learner-steps", type=int, default=20, help="gradient steps per contender and round")
     args = parser.parse_args()
     start = time.time()
     load = os.getloadavg()[0]
@@ -164,6 +182,7 @@ def main() -> None:
     level3(table, plant)
     inference(table)
     meta_envs(table, plant, args.steps, args.repeats, args.only_envs)
+    learner(table, args.learner_rounds, args.learner_steps)
     print(f"\n{table.markdown()}\n\n({time.time() - start:.0f} s; load average {load:.2f} at the start, "
           f"{os.getloadavg()[0]:.2f} at the end)")
 
