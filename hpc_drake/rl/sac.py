@@ -54,23 +54,24 @@ def squashed_gaussian_log_prob(mean: torch.Tensor, log_std: torch.Tensor, u: tor
 
 
 def adam_step(optimizer: torch.optim.Adam, grads) -> None:
-    """optimizer.step() with these gradients (one per parameter of its single group), through the
-    fused kernel that torch.optim.Adam(fused=True) itself runs, without the per-call Python work
-    around it (hooks, grouping the tensors by device and dtype: about 0.2 ms a call, three calls per
-    update). The state stays the optimizer's own, so its state_dict and checkpoints are unchanged;
-    the first step is the optimizer's (it creates the state)."""
+    """optimizer.step() with these gradients (one per parameter of its single group), for an
+    Adam made with fused=True: the same fused kernel its step() runs (bit-identical), without the
+    per-call Python work around it (hooks, grouping the tensors by device and dtype: about 0.2 ms
+    a call on this machine, two calls per update). The state stays the optimizer's own, so its
+    state_dict and checkpoints are unchanged; the first step is the optimizer's (it creates the state)."""
     (group,) = optimizer.param_groups
     params = group["params"]
-    if group["amsgrad"] or group["maximize"] or group["weight_decay"] or group.get("decoupled_weight_decay"):
-        raise ValueError("adam_step runs plain Adam only (no amsgrad, maximize or weight decay)")
-    if not optimizer.state:
+    if not group["fused"] or group["amsgrad"] or group["maximize"] or group["weight_decay"] \
+            or group.get("decoupled_weight_decay"):
+        raise ValueError("adam_step runs a fused plain Adam only (no amsgrad, maximize or weight decay)")
+    states = [optimizer.state.get(p) for p in params]
+    if not all(states):
         for p, g in zip(params, grads, strict=True):
             p.grad = g
         optimizer.step()
         for p in params:
             p.grad = None
         return
-    states = [optimizer.state[p] for p in params]
     steps = [state["step"] for state in states]
     torch._foreach_add_(steps, 1)
     beta1, beta2 = group["betas"]
