@@ -1,20 +1,23 @@
-"""What Gymnasium's humanoid.xml says, read straight from the file (no Drake).
+"""What a Gymnasium MuJoCo model file says, read straight from the file (no Drake).
 
-The file ships inside the gymnasium package (gymnasium/envs/mujoco/assets/humanoid.xml, the
-MuJoCo model of Gymnasium's Humanoid-v5); `humanoid_xml_path()` finds it at run time. Drake's
-MJCF parser builds the multibody model from it (hpc_drake.humanoid.model); this module reads
-the few numbers that parser does not use (joint stiffness, motor gear, the MuJoCo body tree
-for parent-child collision filtering) and the geoms' sizes, from which the file's total mass
-follows (`inertiafromgeom`: density x volume), as an independent check of the parsed model.
+The files ship inside the gymnasium package (gymnasium/envs/mujoco/assets/: humanoid.xml of
+Humanoid-v5, half_cheetah.xml of HalfCheetah-v5); `gymnasium_xml_path(name)` finds one at run
+time. Drake's MJCF parser builds the multibody model from it (hpc_drake.humanoid.model,
+hpc_drake.cheetah.model); this module reads the few numbers that parser does not use (joint
+stiffness, motor gear, the MuJoCo body tree for parent-child collision filtering, contype /
+conaffinity, settotalmass) and the geoms' sizes, from which the file's total mass follows
+(`inertiafromgeom`: density x volume, scaled to `settotalmass` when the file sets it), as an
+independent check of the parsed model.
 
-Only what humanoid.xml uses is supported: top-level <default> attributes (no default
-classes), hinge and free joints, <motor> actuators on joints, sphere and capsule geoms
-(capsules by `fromto`, or by size and pos). Anything else raises ValueError naming it, so a
-changed file is noticed rather than misread.
+Only what humanoid.xml and half_cheetah.xml use is supported: top-level <default> attributes
+(no default classes), hinge, slide and free joints, <motor> actuators on joints, sphere and
+capsule geoms (capsules by `fromto`, or by size and pos). Anything else raises ValueError
+naming it, so a changed file is noticed rather than misread.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.resources
 import math
 import xml.etree.ElementTree as ET
@@ -24,12 +27,17 @@ from pathlib import Path
 MJCF_DENSITY_DEFAULT = 1000.0  # kg/m^3, MuJoCo's default geom density
 
 
+def gymnasium_xml_path(name: str) -> Path:
+    """Gymnasium's own model file `name` (inside the installed gymnasium package)."""
+    path = Path(str(importlib.resources.files("gymnasium") / "envs" / "mujoco" / "assets" / name))
+    if not path.is_file():
+        raise FileNotFoundError(f"Gymnasium's model {name} is not at {path}: is gymnasium (>= 1.0) installed?")
+    return path
+
+
 def humanoid_xml_path() -> Path:
     """Gymnasium's own humanoid.xml (inside the installed gymnasium package)."""
-    path = Path(str(importlib.resources.files("gymnasium") / "envs" / "mujoco" / "assets" / "humanoid.xml"))
-    if not path.is_file():
-        raise FileNotFoundError(f"Gymnasium's humanoid model is not at {path}: is gymnasium (>= 1.0) installed?")
-    return path
+    return gymnasium_xml_path("humanoid.xml")
 
 
 @dataclass(frozen=True)
@@ -58,11 +66,14 @@ class MjcfGeom:
     name: str
     body: str  # "world" for the worldbody's geoms
     type: str
-    mass: float  # density x volume (0 for a plane)
+    mass: float  # density x volume x the file's settotalmass scale (0 for a plane)
+    contype: int = 1  # MuJoCo's collision bitmasks: a pair collides if contype & the other's
+    conaffinity: int = 1  # conaffinity is nonzero either way round
+    density_set: bool = False  # the geom (or the default) sets density or mass itself
 
 
 @dataclass(frozen=True)
-class HumanoidMjcf:
+class MjcfModel:
     path: Path
     body_parent: dict[str, str]  # body -> its parent body ("world" for the root)
     body_pose: dict[str, tuple[tuple[float, ...], tuple[float, ...]]]  # body -> (pos, quat wxyz) in its parent
@@ -71,6 +82,7 @@ class HumanoidMjcf:
     geoms: tuple[MjcfGeom, ...]
     timestep: float  # <option timestep>
     root_height: float  # the root body's pos z: where the model starts
+    mass_scale: float = 1.0  # settotalmass / (density x volume summed): MuJoCo's uniform rescale
 
     @property
     def bodies(self) -> tuple[str, ...]:
@@ -85,6 +97,18 @@ class HumanoidMjcf:
 
     def joints_of(self, body: str) -> list[MjcfJoint]:
         return [j for j in self.joints if j.body == body]
+
+    def geoms_collide(self, a: MjcfGeom, b: MjcfGeom) -> bool:
+        """MuJoCo's rule for two geoms: different bodies, not parent and child (filterparent),
+        and compatible bitmasks (contype of one & conaffinity of the other)."""
+        if a.body == b.body:
+            return False
+        if self.body_parent.get(a.body) == b.body != "world" or self.body_parent.get(b.body) == a.body != "world":
+            return False
+        return bool(a.contype & b.conaffinity or b.contype & a.conaffinity)
+
+
+HumanoidMjcf = MjcfModel  # the humanoid's name for it (hpc_drake.humanoid.model)
 
 
 def _floats(text: str | None, n: int | None = None) -> list[float]:
@@ -118,9 +142,14 @@ def _geom_volume(attrs: dict[str, str], where: str) -> float:
     raise ValueError(f"{where}: geom type {kind!r} is not supported")
 
 
-def read_humanoid_mjcf(path: Path | str | None = None) -> HumanoidMjcf:
+def read_humanoid_mjcf(path: Path | str | None = None) -> MjcfModel:
     """Parse the humanoid's MJCF file (default: Gymnasium's own) into the numbers above."""
-    path = Path(path) if path is not None else humanoid_xml_path()
+    return read_mjcf(path if path is not None else humanoid_xml_path())
+
+
+def read_mjcf(path: Path | str) -> MjcfModel:
+    """Parse a Gymnasium MJCF model file into the numbers above."""
+    path = Path(path)
     root = ET.parse(path).getroot()
     defaults: dict[str, dict[str, str]] = {}
     for default in root.findall("default"):
@@ -129,8 +158,9 @@ def read_humanoid_mjcf(path: Path | str | None = None) -> HumanoidMjcf:
                 raise ValueError(f"{path}: nested <default> classes are not supported")
             defaults[child.tag] = dict(child.attrib)
     compiler = root.find("compiler")
-    if compiler is None or compiler.get("angle", "degree") != "degree":
-        raise ValueError(f"{path}: expected <compiler angle=\"degree\">")
+    # (only joint ranges and geom orientations are angles, and Drake's parser reads those)
+    if compiler is None or compiler.get("angle", "degree") not in ("degree", "radian"):
+        raise ValueError(f"{path}: expected <compiler angle=\"degree\"> or \"radian\"")
     if compiler.get("inertiafromgeom") not in ("true", None):
         raise ValueError(f"{path}: expected inertia from geoms (inertiafromgeom)")
     option = root.find("option")
@@ -147,11 +177,13 @@ def read_humanoid_mjcf(path: Path | str | None = None) -> HumanoidMjcf:
             gname = attrs.get("name", f"{name}_geom{i}")
             density = float(attrs.get("density", MJCF_DENSITY_DEFAULT))
             mass = float(attrs["mass"]) if "mass" in attrs else density * _geom_volume(attrs, f"{path}: {gname}")
-            geoms.append(MjcfGeom(gname, name, attrs.get("type", "sphere"), 0.0 if name == "world" else mass))
+            geoms.append(MjcfGeom(gname, name, attrs.get("type", "sphere"), 0.0 if name == "world" else mass,
+                                  int(attrs.get("contype", 1)), int(attrs.get("conaffinity", 1)),
+                                  "density" in attrs or "mass" in attrs))
         for joint in body.findall("joint"):
             attrs = _attrs(joint, defaults)
             kind = attrs.get("type", "hinge")
-            if kind not in ("hinge", "free"):
+            if kind not in ("hinge", "slide", "free"):
                 raise ValueError(f"{path}: joint {attrs.get('name')!r} of type {kind!r} is not supported")
             axis = _floats(attrs.get("axis", "0 0 1"), 3)
             norm = math.sqrt(sum(a * a for a in axis))
@@ -187,4 +219,9 @@ def read_humanoid_mjcf(path: Path | str | None = None) -> HumanoidMjcf:
             low, high = -math.inf, math.inf
         gear = _floats(attrs.get("gear", "1"))[0]
         motors.append(MjcfMotor(attrs.get("name", attrs["joint"]), attrs["joint"], gear, (low, high)))
-    return HumanoidMjcf(path, body_parent, body_pose, tuple(joints), tuple(motors), tuple(geoms), timestep, root_height)
+    mass_scale = 1.0
+    if compiler.get("settotalmass") is not None:  # MuJoCo scales every body's mass and inertia
+        mass_scale = float(compiler.get("settotalmass")) / sum(g.mass for g in geoms)
+        geoms = [dataclasses.replace(g, mass=g.mass * mass_scale) for g in geoms]
+    return MjcfModel(path, body_parent, body_pose, tuple(joints), tuple(motors), tuple(geoms), timestep,
+                     root_height, mass_scale)

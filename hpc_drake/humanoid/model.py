@@ -162,12 +162,14 @@ def drake_warnings_collected():
         logger.propagate = propagate
 
 
-def contact_properties(friction: float = FRICTION) -> ProximityProperties:
+def contact_properties(friction: float = FRICTION, stiffness: float = CONTACT_STIFFNESS,
+                       dissipation: float = HUNT_CROSSLEY_DISSIPATION,
+                       relaxation_time: float = RELAXATION_TIME) -> ProximityProperties:
     props = ProximityProperties()
     props.AddProperty("material", "coulomb_friction", CoulombFriction(friction, friction))
-    props.AddProperty("material", "point_contact_stiffness", CONTACT_STIFFNESS)
-    props.AddProperty("material", "hunt_crossley_dissipation", HUNT_CROSSLEY_DISSIPATION)
-    props.AddProperty("material", "relaxation_time", RELAXATION_TIME)
+    props.AddProperty("material", "point_contact_stiffness", stiffness)
+    props.AddProperty("material", "hunt_crossley_dissipation", dissipation)
+    props.AddProperty("material", "relaxation_time", relaxation_time)
     return props
 
 
@@ -191,20 +193,29 @@ def add_humanoid(builder, time_step: float = DEFAULT_TIME_STEP,
     if plant.GetModelInstanceName(model) != MODEL_NAME:
         raise ValueError(f"{path}: expected a model named {MODEL_NAME!r}, got {plant.GetModelInstanceName(model)!r}")
 
+    remove_parsed_actuators(plant, model, mjcf)  # they depend on the joints rebuilt next
     _rebuild_multi_joint_bodies(plant, model, mjcf)
-    gains = _fix_actuators(plant, model, mjcf)
-    _add_joint_springs(plant, model, mjcf)
+    gains, actuation = finish_mjcf_plant(builder, plant, scene_graph, model, mjcf, contact_properties())
+    return Humanoid(plant, scene_graph, model, mjcf, gains, actuation, tuple(warnings))
+
+
+def finish_mjcf_plant(builder, plant, scene_graph, model, mjcf: HumanoidMjcf, contact: ProximityProperties):
+    """What every Gymnasium MJCF model needs after parsing (the module doc's items), shared by
+    the humanoid and the half-cheetah (hpc_drake.cheetah.model): the file's motors (the parsed
+    ones removed before), its joint springs, Finalize, `contact` on every collision geometry,
+    MuJoCo's collision rule, and the action -> torque gain. Returns (gains, the Gain system)."""
+    gains = add_file_actuators(plant, model, mjcf)
+    add_joint_springs(plant, model, mjcf)
     plant.Finalize()
     # the actuation input is in actuator-index order: it must be the file's motors, in order
     if [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices(model)] != \
             [m.name for m in mjcf.motors]:
-        raise ValueError(f"{path}: Drake's actuators are not in the file's motor order")
-    _set_contact_properties(plant, scene_graph)
-    _filter_parent_child_collisions(plant, scene_graph, model, mjcf)
-
+        raise ValueError(f"{mjcf.path}: Drake's actuators are not in the file's motor order")
+    set_contact_properties(plant, scene_graph, contact)
+    filter_collisions_as_mujoco(plant, scene_graph, model, mjcf)
     actuation = builder.AddNamedSystem("action_to_torque", Gain(gains))
     builder.Connect(actuation.get_output_port(), plant.get_actuation_input_port(model))
-    return Humanoid(plant, scene_graph, model, mjcf, gains, actuation, tuple(warnings))
+    return gains, actuation
 
 
 def body_pose_in_parent(mjcf: HumanoidMjcf, body: str) -> RigidTransform:
@@ -212,11 +223,15 @@ def body_pose_in_parent(mjcf: HumanoidMjcf, body: str) -> RigidTransform:
     return RigidTransform(Quaternion(np.asarray(quat) / np.linalg.norm(quat)), np.asarray(pos))
 
 
-def _rebuild_multi_joint_bodies(plant, model, mjcf: HumanoidMjcf) -> None:
-    """Re-add the joints of every body with several hinges (see the module doc). The parsed
-    actuators depend on them and are removed here; _fix_actuators adds all 17 back in order."""
+def remove_parsed_actuators(plant, model, mjcf: HumanoidMjcf) -> None:
+    """Remove the parser's actuators (add_file_actuators adds the file's motors back, in order)."""
     for actuator in [plant.GetJointActuatorByName(m.name, model) for m in mjcf.motors]:
         plant.RemoveJointActuator(actuator)
+
+
+def _rebuild_multi_joint_bodies(plant, model, mjcf: HumanoidMjcf) -> None:
+    """Re-add the joints of every body with several hinges (see the module doc); its
+    actuators must have been removed (remove_parsed_actuators)."""
     for body in mjcf.bodies:
         joints = mjcf.joints_of(body)
         if len(joints) < 2:
@@ -239,7 +254,7 @@ def _rebuild_multi_joint_bodies(plant, model, mjcf: HumanoidMjcf) -> None:
             joint.set_position_limits(lower, upper)
 
 
-def _fix_actuators(plant, model, mjcf: HumanoidMjcf) -> np.ndarray:
+def add_file_actuators(plant, model, mjcf: HumanoidMjcf) -> np.ndarray:
     """The file's motors in its order: effort limit gear x max|ctrlrange| (MuJoCo's torque is
     gear x ctrl), reflected inertia the joint's armature (as the parser sets it: rotor inertia
     armature / gear^2). Returns the gains gear x max|ctrlrange|."""
@@ -274,22 +289,25 @@ def joint_anchors_in_world(mjcf: HumanoidMjcf) -> dict[str, tuple[np.ndarray, np
             for j in mjcf.joints if j.type == "hinge"}
 
 
-def _add_joint_springs(plant, model, mjcf: HumanoidMjcf) -> None:
+def add_joint_springs(plant, model, mjcf: HumanoidMjcf) -> None:
+    """MuJoCo's passive joint springs (stiffness about springref), which the parser ignores."""
     for joint in mjcf.joints:
-        if joint.type == "hinge" and joint.stiffness > 0:
+        if joint.stiffness > 0 and joint.type == "hinge":
             plant.AddForceElement(RevoluteSpring(plant.GetJointByName(joint.name, model),
                                                  joint.springref, joint.stiffness))
+        elif joint.stiffness > 0:
+            raise ValueError(f"{mjcf.path}: a spring on {joint.type} joint {joint.name!r} is not supported")
 
 
-def _set_contact_properties(plant, scene_graph) -> None:
-    """Explicit point-contact properties on every collision geometry (the floor included)."""
+def set_contact_properties(plant, scene_graph, properties: ProximityProperties) -> None:
+    """Explicit point-contact `properties` on every collision geometry (the floor included)."""
     inspector = scene_graph.model_inspector()
     source = plant.get_source_id()
     floors = []
     for body_index in range(plant.num_bodies()):
         body = plant.get_body(BodyIndex(body_index))
         for geometry in plant.GetCollisionGeometriesForBody(body):
-            scene_graph.AssignRole(source, geometry, contact_properties(), RoleAssign.kReplace)
+            scene_graph.AssignRole(source, geometry, properties, RoleAssign.kReplace)
             if isinstance(inspector.GetShape(geometry), HalfSpace):
                 floors.append((body, geometry))
     # the ground: the file's floor plane, a half-space on the world body with its top at z = 0
@@ -300,20 +318,28 @@ def _set_contact_properties(plant, scene_graph) -> None:
         raise ValueError(f"the floor half-space is not the plane z = 0: {X_WG}")
 
 
-def _filter_parent_child_collisions(plant, scene_graph, model, mjcf: HumanoidMjcf) -> None:
-    """MuJoCo's filterparent: no contact between a body and its parent body (see module doc)."""
+def filter_collisions_as_mujoco(plant, scene_graph, model, mjcf: HumanoidMjcf) -> None:
+    """MuJoCo's collision rule between bodies (MjcfModel.geoms_collide): no contact between a
+    body and its parent (filterparent, see the module doc), nor between bodies whose geoms'
+    contype / conaffinity bitmasks exclude each other (half_cheetah.xml's body geoms collide
+    with the floor only). Per body pair: a pair whose geoms the rule splits is not supported."""
     declaration = CollisionFilterDeclaration()
-    for child, parent in mjcf.body_parent.items():
-        if parent == "world":
-            continue
-        bodies = [plant.GetBodyByName(name, model) for name in (parent, child)]
-        sets = [GeometrySet(plant.GetCollisionGeometriesForBody(b)) for b in bodies]
-        declaration.ExcludeBetween(*sets)
+    names = ["world", *mjcf.bodies]
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            verdicts = {mjcf.geoms_collide(ga, gb) for ga in mjcf.geoms if ga.body == a
+                        for gb in mjcf.geoms if gb.body == b}
+            if len(verdicts) > 1:
+                raise ValueError(f"{mjcf.path}: MuJoCo collides only some geoms of bodies {a!r} and {b!r}")
+            if verdicts == {False}:
+                bodies = [plant.world_body() if n == "world" else plant.GetBodyByName(n, model) for n in (a, b)]
+                declaration.ExcludeBetween(*[GeometrySet(plant.GetCollisionGeometriesForBody(x)) for x in bodies])
     scene_graph.collision_filter_manager().Apply(declaration)
 
 
 def lowest_point(humanoid: Humanoid, root_context) -> float:
-    """The lowest point (world z) of the humanoid's collision geometry (spheres, capsules)."""
+    """The lowest point (world z) of a model's collision geometry (spheres, capsules); any
+    handle with a `scene_graph` (the half-cheetah's too)."""
     sg = humanoid.scene_graph
     query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(root_context))
     inspector = query.inspector()
