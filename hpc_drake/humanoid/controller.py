@@ -11,6 +11,8 @@ rule "hpc") and ActionSquash; the ports are those of build_compound_controller (
 assembled here rather than by build_compound_controller because that builder looks its
 tasks up in the arm's task table (hpc_drake.tasks.spec), whose features are the arm's.
 Both primitives act on all 17 dims, so no StateSiever: each sees the whole observation.
+`build_composed_controller` is the same Diagram for any sizes and policy step: the
+half-cheetah's jog (hpc_drake.cheetah) is built by it too.
 
 There is no input latch: the env sets `observation` (the observation it returned) and
 `weights` once per 15 ms step, so everything downstream is evaluated once per step and is a
@@ -40,17 +42,26 @@ def build_humanoid_controller(task: str, primitives: dict[str, object], composit
                               deterministic: bool = True, seed: int = 0) -> Diagram:
     """The controller Diagram of a compound humanoid task over `primitives` (child -> policy,
     in the task's order; see hpc_drake.humanoid.primitives for where they come from)."""
+    return build_composed_controller(task, primitives, OBSERVATION_DIM, 17, POLICY_PERIOD, composition,
+                                     deterministic, seed)
+
+
+def build_composed_controller(task: str, primitives: dict[str, object], obs_dim: int, action_dim: int,
+                              policy_period: float, composition: str = "hpc", deterministic: bool = True,
+                              seed: int = 0) -> Diagram:
+    """The controller Diagram (module doc) of `task` over `primitives` (child -> policy, in the
+    task's order), each observing all `obs_dim` numbers and acting on all `action_dim`; the
+    squash samples once per `policy_period` (the env's step)."""
     if composition not in RULES:
         raise ValueError(f"unknown composition rule {composition!r}; expected one of {RULES}")
     names = list(primitives)
     if len(names) < 2:
         raise ValueError(f"a compound controller needs at least 2 primitives, got {names}")
-    action_dim = 17
     builder = DiagramBuilder()
     composer = builder.AddSystem(GaussianComposer([list(range(action_dim))] * len(names), action_dim,
                                                   composition, primitive_names=names, name=f"{task}_composer"))
     for k, name in enumerate(names):
-        system = builder.AddSystem(PrimitiveSystem(primitives[name], OBSERVATION_DIM, action_dim,
+        system = builder.AddSystem(PrimitiveSystem(primitives[name], obs_dim, action_dim,
                                                    f"{name}_primitive"))
         if k == 0:
             builder.ExportInput(system.GetInputPort("observation"), "observation")
@@ -62,7 +73,7 @@ def build_humanoid_controller(task: str, primitives: dict[str, object], composit
                                                  input_name="weights"))
     builder.ExportInput(weights.GetInputPort("weights"), "weights")
     builder.Connect(weights.GetOutputPort("weights"), composer.GetInputPort("weights"))
-    squash = builder.AddNamedSystem(SQUASH_NAME, ActionSquash(action_dim, deterministic, seed, POLICY_PERIOD))
+    squash = builder.AddNamedSystem(SQUASH_NAME, ActionSquash(action_dim, deterministic, seed, policy_period))
     builder.Connect(composer.GetOutputPort("action_mean"), squash.GetInputPort("action_mean"))
     builder.Connect(composer.GetOutputPort("action_std"), squash.GetInputPort("action_std"))
     builder.ExportOutput(squash.GetOutputPort("action"), "action")

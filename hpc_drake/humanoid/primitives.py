@@ -41,10 +41,12 @@ class PlaceholderGaussian:
         return self.weight @ np.asarray(obs, dtype=float) + self.bias, self.std
 
 
-def resolve_primitive(name: str, source, action_names) -> object:
-    """The policy object for primitive `name` (a PrimitiveSystem takes it as it is)."""
+def resolve_primitive(name: str, source, action_names, obs_dim: int = OBSERVATION_DIM,
+                      placeholder_seeds: dict[str, int] = PLACEHOLDER_SEEDS) -> object:
+    """The policy object for primitive `name` (a PrimitiveSystem takes it as it is). `obs_dim`
+    and `placeholder_seeds` are the humanoid's unless given (the half-cheetah passes its own)."""
     if isinstance(source, str) and source == PLACEHOLDER:
-        return PlaceholderGaussian(PLACEHOLDER_SEEDS[name], act_dim=len(action_names))
+        return PlaceholderGaussian(placeholder_seeds[name], obs_dim=obs_dim, act_dim=len(action_names))
     if source is None:
         directory = default_checkpoint_dir(name)
         if not (directory / "policy.json").is_file():
@@ -55,9 +57,9 @@ def resolve_primitive(name: str, source, action_names) -> object:
         source = directory
     if isinstance(source, (str, os.PathLike)):
         module, _ = load_policy(source, kind="primitive", action_names=action_names)
-        if module.obs_dim != OBSERVATION_DIM:
+        if module.obs_dim != obs_dim:
             raise CheckpointError(f"{source}: the {name} primitive observes {module.obs_dim} numbers, "
-                                  f"the humanoid envs {OBSERVATION_DIM}")
+                                  f"its env {obs_dim}")
         return module
     if callable(source):  # torch modules are callable too; PrimitiveSystem adapts them
         return source
@@ -65,8 +67,9 @@ def resolve_primitive(name: str, source, action_names) -> object:
                      f"a torch module or a callable; got {source!r}")
 
 
-def resolve_primitives(children, primitives, action_names) -> dict[str, object]:
-    """child -> policy for every child, from one source for all or a dict child -> source."""
+def resolve_primitives(children, primitives, action_names, **env_sizes) -> dict[str, object]:
+    """child -> policy for every child, from one source for all or a dict child -> source
+    (`env_sizes`: obs_dim, placeholder_seeds of resolve_primitive)."""
     if isinstance(primitives, dict):
         unknown = set(primitives) - set(children)
         if unknown:
@@ -74,4 +77,4 @@ def resolve_primitives(children, primitives, action_names) -> dict[str, object]:
         sources = {child: primitives.get(child) for child in children}
     else:
         sources = {child: primitives for child in children}
-    return {child: resolve_primitive(child, sources[child], action_names) for child in children}
+    return {child: resolve_primitive(child, sources[child], action_names, **env_sizes) for child in children}
