@@ -13,6 +13,10 @@ HUMANOID_ENV_IDS = {
 
 
 def register_humanoid_envs() -> None:
+    """The humanoid's ids and the half-cheetah's (hpc_drake.cheetah, the lighter model)."""
+    from hpc_drake.cheetah.registration import register_cheetah_envs
+
+    register_cheetah_envs()
     for env_id, task in HUMANOID_ENV_IDS.items():
         if env_id not in gym.registry:
             # the env truncates at its time limit itself (as the arm's), no TimeLimit wrapper
