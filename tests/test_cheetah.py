@@ -1,0 +1,349 @@
+"""The half-cheetah of Gymnasium's half_cheetah.xml in Drake, and its walk / run / jog envs
+(the lighter model of issue 15).
+
+Checks against the file itself (mass after settotalmass, bodies, motors, joints, MuJoCo's
+collision bitmasks), and, where `mujoco` is installed, against MuJoCo's own HalfCheetah-v5
+(skipped otherwise: the project does not depend on mujoco).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pydrake.systems.framework import DiagramBuilder
+
+import hpc_drake  # noqa: F401  (registers the envs)
+from hpc_drake.cheetah import tasks
+from hpc_drake.cheetah.env import OBSERVATION_DIM, PLACEHOLDER_SEEDS, CheetahEnv
+from hpc_drake.cheetah.model import JOINT_NAMES, XML_NAME, add_half_cheetah
+from hpc_drake.cheetah.registration import CHEETAH_ENV_IDS
+from hpc_drake.checkpoints import CheckpointError
+from hpc_drake.composition import compose
+from hpc_drake.humanoid.model import joint_anchors_in_world
+from hpc_drake.humanoid.primitives import PlaceholderGaussian
+
+WALK, RUN, JOG = "hpc_drake/CheetahWalk-v0", "hpc_drake/CheetahRun-v0", "hpc_drake/CheetahJog-v0"
+ALL_DIMS = [list(range(6))] * 2
+
+
+@pytest.fixture(scope="module")
+def cheetah():
+    builder = DiagramBuilder()
+    model = add_half_cheetah(builder)
+    return model, builder.Build()
+
+
+@pytest.fixture(scope="module")
+def envs():
+    cache = {}
+
+    def get(env_id, **kwargs):
+        key = (env_id, tuple(sorted(kwargs.items())))
+        if key not in cache:
+            cache[key] = gym.make(env_id, **kwargs).unwrapped
+        return cache[key]
+
+    return get
+
+
+def _mujoco():
+    return pytest.importorskip("mujoco", reason="mujoco is not installed (only this comparison uses it)")
+
+
+def _placeholders():
+    return PlaceholderGaussian(PLACEHOLDER_SEEDS[tasks.WALK], OBSERVATION_DIM, 6), \
+        PlaceholderGaussian(PLACEHOLDER_SEEDS[tasks.RUN], OBSERVATION_DIM, 6)
+
+
+# ---- the model against the file ----------------------------------------------------------------
+def test_mass_bodies_joints_and_actuators_match_the_file(cheetah):
+    model, _ = cheetah
+    plant, mjcf = model.plant, model.mjcf
+    assert mjcf.path.name == XML_NAME and "gymnasium" in mjcf.path.parts
+    # settotalmass="14": MuJoCo rescales the geoms' density-1000 masses (21.18 kg) to 14 kg
+    assert mjcf.total_mass == pytest.approx(14.0, rel=1e-12)
+    assert mjcf.mass_scale == pytest.approx(14.0 / 21.1837, rel=1e-4)
+    assert plant.CalcTotalMass(plant.CreateDefaultContext()) == pytest.approx(14.0, rel=1e-12)
+    for body in mjcf.bodies:  # every body by the same factor, as MuJoCo's rescale
+        mass = sum(g.mass for g in mjcf.geoms if g.body == body)
+        assert plant.GetBodyByName(body, model.model).default_mass() == pytest.approx(mass, rel=1e-9)
+    massive = [plant.get_body(i).name() for i in plant.GetBodyIndices(model.model) if plant.get_body(i).default_mass() > 0]
+    assert sorted(massive) == sorted(mjcf.bodies) and len(massive) == 7
+    assert (plant.num_positions(), plant.num_velocities(), plant.num_actuators()) == (9, 9, 6)
+    assert model.actuator_names == [m.name for m in mjcf.motors] == list(JOINT_NAMES[3:])
+    gears = [120, 90, 60, 120, 60, 30]
+    np.testing.assert_allclose(model.torque_gains, gears)  # ctrlrange [-1, 1]: torque = gear x action
+    for index, gear in zip(plant.GetJointActuatorIndices(model.model), gears):
+        actuator = plant.get_joint_actuator(index)
+        assert actuator.effort_limit() == pytest.approx(gear)
+        assert actuator.default_reflected_inertia() == pytest.approx(0.1)  # the file's armature
+    assert plant.num_force_elements() == 1 + 6  # gravity + the six leg springs (stiffness 60-240)
+    damping = {"bthigh": 6, "bshin": 4.5, "bfoot": 3, "fthigh": 4.5, "fshin": 3, "ffoot": 1.5}
+    for name, d in damping.items():
+        assert plant.GetJointByName(name, model.model).default_damping() == pytest.approx(d)
+
+
+def test_joints_are_where_the_file_puts_them(cheetah):
+    """The torso's three root joints come as a chain; rooty (its last) must sit at the torso."""
+    model, _ = cheetah
+    plant = model.plant
+    context = plant.CreateDefaultContext()
+    anchors = joint_anchors_in_world(model.mjcf)
+    np.testing.assert_allclose(anchors["rooty"][0], [0, 0, 0.7])
+    for name, (anchor, axis) in anchors.items():
+        joint = plant.GetJointByName(name, model.model)
+        for frame in (joint.frame_on_parent(), joint.frame_on_child()):
+            X = frame.CalcPoseInWorld(context)
+            np.testing.assert_allclose(X.translation(), anchor, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(X.rotation().matrix() @ joint.revolute_axis(), axis, atol=1e-12, err_msg=name)
+    # the slides move the torso along world x and z, as MuJoCo's rootx and rootz
+    q = plant.GetDefaultPositions()
+    q[model.position_indices[:2]] = [0.3, -0.2]
+    plant.SetPositions(context, q)
+    np.testing.assert_allclose(plant.GetBodyByName("torso", model.model).EvalPoseInWorld(context).translation(),
+                               [0.3, 0, 0.5], atol=1e-12)
+
+
+def test_only_the_floor_collides_as_in_mujoco(cheetah):
+    """Body geoms have contype 1, conaffinity 0: in MuJoCo they touch the floor, never each other."""
+    model, diagram = cheetah
+    mjcf = model.mjcf
+    pairs = [(a, b) for i, a in enumerate(mjcf.geoms) for b in mjcf.geoms[i + 1:] if mjcf.geoms_collide(a, b)]
+    assert len(pairs) == 8 and all("world" in (a.body, b.body) for a, b in pairs)
+    query = model.scene_graph.get_query_output_port().Eval(
+        model.scene_graph.GetMyContextFromRoot(diagram.CreateDefaultContext()))
+    assert len(query.inspector().GetCollisionCandidates()) == 8
+
+
+def test_counts_and_mass_match_mujocos_model(cheetah):
+    _mujoco()
+    model, _ = cheetah
+    m = gym.make("HalfCheetah-v5").unwrapped.model
+    assert m.body_mass.sum() == pytest.approx(model.mjcf.total_mass, rel=1e-9)
+    np.testing.assert_allclose(m.body_mass[1:], [model.plant.GetBodyByName(b, model.model).default_mass()
+                                                 for b in model.mjcf.bodies], rtol=1e-9)
+    assert (m.nbody - 1, m.nu, m.nq, m.nv) == (7, 6, 9, 9)
+    np.testing.assert_allclose(m.actuator_gear[:, 0], model.torque_gains)
+
+
+@pytest.mark.parametrize("action", [np.zeros(6), np.array([0.5, -0.5, 0.3, -0.5, 0.5, -0.3])])
+def test_a_held_action_lands_and_rests_as_in_mujoco(action, envs):
+    """The same reset (seed: HalfCheetah-v5's noise draws), 3 s of a held action: the torso
+    falls from the file's 0.7 m onto its feet and rests. MuJoCo's soft contact and joint limits
+    let it sink up to 3 cm lower (docs/humanoid.md: 4.3 cm at most while landing); neither moves
+    forward by more than a few cm."""
+    _mujoco()
+    mj_env = gym.make("HalfCheetah-v5").unwrapped
+    env = envs(RUN)
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        mj_obs, _ = mj_env.reset(seed=seed)
+        np.testing.assert_allclose(obs, mj_obs, atol=1e-12)  # the same initial state
+        z, mj_z, v, mj_v = [], [], [], []
+        for _ in range(60):
+            obs, _, _, _, info = env.step(action)
+            mj_obs, _, _, _, mj_info = mj_env.step(action)
+            z.append(obs[0]), mj_z.append(mj_obs[0]), v.append(info["x_velocity"]), mj_v.append(mj_info["x_velocity"])
+        assert np.max(np.abs(np.array(z) - mj_z)) < 0.05
+        assert 0.0 < z[-1] - mj_z[-1] < 0.04  # at rest Drake's torso sits 0-4 cm above MuJoCo's
+        assert abs(np.mean(v) - np.mean(mj_v)) < 0.05
+        assert abs(info["x_position"] - mj_info["x_position"]) < 0.1
+
+
+# ---- the envs --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", list(CHEETAH_ENV_IDS))
+def test_check_env_flat(env_id, envs):
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")  # unbounded, as HalfCheetah-v5's
+        check_env(envs(env_id), skip_render_check=True)
+
+
+def test_check_env_meta_jog(envs):
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")
+        check_env(envs(JOG, mode="meta", primitives="placeholder"), skip_render_check=True)
+
+
+def test_spaces_targets_and_observation(envs):
+    for env_id, task in CHEETAH_ENV_IDS.items():
+        env = envs(env_id)
+        assert env.observation_space.shape == (OBSERVATION_DIM,) == (17,)
+        assert env.action_space.shape == (6,) and env.action_space.high.max() == 1.0
+        assert env.task_spec.target_velocity == tasks.TARGET_VELOCITIES[task]
+    assert tasks.WALK_TARGET_VELOCITY < tasks.JOG_TARGET_VELOCITY < tasks.RUN_TARGET_VELOCITY
+    env = envs(WALK)
+    obs, _ = env.reset(seed=3)
+    qpos, qvel = env.cheetah.mujoco_state(env._plant_context)
+    np.testing.assert_allclose(obs, np.concatenate([qpos[1:], qvel]))  # HalfCheetah-v5's layout
+    # HalfCheetah-v5's reset: qpos ~ U(-0.1, 0.1), then qvel ~ 0.1 N(0, 1), from np_random in that order
+    rng = np.random.default_rng(3)
+    np.testing.assert_allclose(qpos, rng.uniform(-0.1, 0.1, 9))
+    np.testing.assert_allclose(qvel, 0.1 * rng.standard_normal(9))
+
+
+def test_reward_terms_by_hand():
+    below = tasks.step_reward(3.0, 4.0, np.zeros(6))
+    assert below.forward == pytest.approx(3.0) and below.reward == pytest.approx(3.0)  # HalfCheetah-v5's v
+    above = tasks.step_reward(5.0, 4.0, np.zeros(6))
+    assert above.forward == pytest.approx(3.0)  # symmetric about the target
+    full = tasks.step_reward(1.0, 1.0, np.ones(6))
+    assert full.ctrl_cost == pytest.approx(0.6) and full.reward == pytest.approx(1.0 - 0.6)
+    backwards = tasks.step_reward(-1.0, 2.5, np.array([0.5, 0, 0, 0, 0, 0]))
+    assert backwards.reward == pytest.approx(2.5 - 3.5 - 0.1 * 0.25)
+
+
+def test_flat_step_torques_reward_and_no_termination():
+    env = CheetahEnv(tasks.RUN, max_episode_steps=30)  # gym.make would take max_episode_steps itself
+    env.reset(seed=0)
+    action = np.zeros(6)
+    action[1] = -0.5  # bshin: gear 90
+    env.step(action)
+    torque = env.cheetah.actuation.get_output_port().Eval(env.cheetah.actuation.GetMyContextFromRoot(env.context))
+    np.testing.assert_allclose(torque, [0, -45, 0, 0, 0, 0])
+    obs, info = env.reset(seed=0)
+    x_previous = info["x_position"]
+    rng = np.random.default_rng(0)
+    for k in range(30):
+        a = rng.uniform(-1, 1, 6)
+        obs, reward, terminated, truncated, info = env.step(a)
+        assert info["x_velocity"] == pytest.approx((info["x_position"] - x_previous) / tasks.POLICY_PERIOD)
+        x_previous = info["x_position"]
+        expected = 4.0 - abs(info["x_velocity"] - 4.0) - 0.1 * float(np.asarray(a, np.float32).astype(float) @ a)
+        assert reward == pytest.approx(expected, rel=1e-6, abs=1e-6)
+        assert reward == pytest.approx(info["reward_forward"] + info["reward_ctrl"])
+        assert not terminated and truncated == (k == 29)  # never terminates; truncated at the limit
+
+
+def test_meta_mode_composes_the_primitives_with_equation_2(envs):
+    env = envs(JOG, mode="meta", primitives="placeholder", deterministic=True)
+    walk, run = _placeholders()
+    obs, _ = env.reset(seed=1)
+    for weights in ([0.3, 0.9], [1.0, 0.0], [0.0, 1.0], [0.0, 0.0]):
+        w = np.asarray(weights)
+        next_obs, reward, _, _, info = env.step(w)
+        np.testing.assert_allclose(info["weights"], w / w.sum() if w.sum() else [0.5, 0.5])  # zeros: uniform
+        (m1, s1), (m2, s2) = walk(obs), run(obs)
+        mean, std = compose([m1, m2], [s1, s2], info["weights"], ALL_DIMS, 6, rule="hpc")
+        np.testing.assert_allclose(info["action_mean"], mean, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(info["action_std"], std, rtol=1e-10)
+        np.testing.assert_allclose(info["action"], np.tanh(mean), rtol=1e-10, atol=1e-12)
+        if weights == [1.0, 0.0]:  # all weight on walking: the walk primitive's own action
+            np.testing.assert_allclose(info["action"], np.tanh(m1), rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(info["action_std"], s1, rtol=1e-10)
+        if weights == [0.0, 1.0]:
+            np.testing.assert_allclose(info["action"], np.tanh(m2), rtol=1e-10, atol=1e-12)
+        # the reward is the jog's, on the action applied
+        expected = tasks.step_reward(info["x_velocity"], tasks.JOG_TARGET_VELOCITY, info["action"]).reward
+        assert reward == pytest.approx(expected)
+        obs = next_obs
+
+
+def test_meta_with_walk_weight_one_replays_the_flat_walk(envs):
+    """Weights [1, 0] in meta mode drive the plant exactly as the walk primitive's tanh(mean)
+    fed to the flat env."""
+    meta = envs(JOG, mode="meta", primitives="placeholder", deterministic=True)
+    flat = envs(WALK)
+    walk, _ = _placeholders()
+    obs_meta, _ = meta.reset(seed=5)
+    obs_flat, _ = flat.reset(seed=5)
+    for _ in range(10):
+        obs_meta, _, _, _, info_meta = meta.step(np.array([1.0, 0.0]))
+        obs_flat, _, _, _, info_flat = flat.step(np.tanh(walk(obs_flat)[0]))
+        np.testing.assert_allclose(obs_meta, obs_flat, rtol=1e-9, atol=1e-9)
+    assert info_meta["x_position"] == pytest.approx(info_flat["x_position"], abs=1e-9)
+
+
+@pytest.mark.parametrize("rule", ["mcp", "binary"])
+def test_meta_mode_takes_the_ablation_rules(rule, envs):
+    env = envs(JOG, mode="meta", primitives="placeholder", deterministic=True, composition=rule)
+    obs, _ = env.reset(seed=2)
+    w = np.array([0.7, 0.3])
+    info = env.step(w)[4]
+    gaussians = [p(obs) for p in _placeholders()]
+    mean, std = compose([g[0] for g in gaussians], [g[1] for g in gaussians], w, ALL_DIMS, 6, rule=rule)
+    np.testing.assert_allclose(info["action_mean"], mean, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(info["action_std"], std, rtol=1e-10)
+
+
+def test_meta_mode_samples_reproducibly(envs):
+    from hpc_drake.systems.blocks import _noise
+
+    env = envs(JOG, mode="meta", primitives="placeholder")
+    runs = []
+    for _ in range(2):
+        env.reset(seed=7)
+        actions = []
+        for k in range(4):
+            info = env.step(np.array([0.4, 0.6]))[4]
+            noise = _noise(env._noise_seed, k, 6)
+            np.testing.assert_allclose(info["action"], np.tanh(info["action_mean"] + info["action_std"] * noise),
+                                       rtol=1e-10, atol=1e-12)
+            actions.append(info["action"])
+        runs.append(actions)
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+@pytest.mark.parametrize("env_id, kwargs, match", [
+    (WALK, {"mode": "meta", "primitives": "placeholder"}, "compound task"),
+    (WALK, {"mode": "hierarchical"}, "mode must be one of"),
+    (WALK, {"time_step": 0.003}, "divide"),
+    (WALK, {"target_velocity": -1.0}, "positive speed"),
+    (WALK, {"primitives": "placeholder"}, "for mode='meta'"),
+    (JOG, {"mode": "meta", "primitives": "placeholder", "composition": "sum"}, "composition must be one of"),
+    (RUN, {"contact_approximation": "tamsi"}, "contact_approximation must be one of"),
+    (RUN, {"render_mode": "rgb_array"}, "do not render"),
+    (JOG, {"mode": "meta", "primitives": {"cheetah_trot": "placeholder"}}, "unknown children"),
+])
+def test_bad_kwargs_give_one_line_errors(env_id, kwargs, match):
+    with pytest.raises(ValueError, match=match) as error:
+        gym.make(env_id, **kwargs)
+    assert "\n" not in str(error.value)
+
+
+def test_bad_episode_length_gives_a_one_line_error():
+    with pytest.raises(ValueError, match="positive integer") as error:
+        CheetahEnv(tasks.WALK, max_episode_steps=0)  # (gym.make checks its own max_episode_steps)
+    assert "\n" not in str(error.value)
+
+
+def test_meta_without_trained_primitives_names_the_fix():
+    with pytest.raises(CheckpointError, match="placeholder"):
+        gym.make(JOG, mode="meta")  # no trained primitives shipped yet
+
+
+def test_the_configs_load_and_fit_their_envs():
+    from pathlib import Path
+
+    from hpc_drake.rl.config import check_algo_fits_env, check_env_kwargs, load_config
+
+    root = Path(__file__).resolve().parents[1] / "training" / "configs"
+    expected = {"cheetah_walk": ("CheetahWalk-v0", "sac"), "cheetah_run": ("CheetahRun-v0", "sac"),
+                "cheetah_jog": ("CheetahJog-v0", "meta_sac"), "cheetah_jog_flat": ("CheetahJog-v0", "sac")}
+    for name, (env_id, algo) in expected.items():
+        config = load_config(root / f"{name}.toml")
+        assert config.env.id == f"hpc_drake/{env_id}" and config.algo_name == algo
+        check_env_kwargs(config.env.id, config.env.kwargs, name)
+        check_algo_fits_env(config)
+
+
+def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):
+    """A 150-step smoke run of the trainer's meta-SAC on the jog env in meta mode."""
+    from hpc_drake.checkpoints import load_policy
+    from hpc_drake.rl.config import config_from_dict
+    from hpc_drake.rl.trainer import Trainer
+
+    config = config_from_dict({
+        "env": {"id": JOG, "kwargs": {"mode": "meta", "primitives": "placeholder", "max_episode_steps": 50}},
+        "algo": {"name": "meta_sac", "hidden_sizes": [16, 16], "batch_size": 16, "warmup_steps": 50},
+        "train": {"total_steps": 150, "eval_every": 0, "eval_episodes": 1, "checkpoint_every": 0,
+                  "out_dir": str(tmp_path / "run"), "progress": False, "tensorboard": False},
+    }, name="cheetah_jog_smoke")
+    summary = Trainer(config).train()
+    assert summary["env_steps"] == 150 and summary["updates"] > 0
+    module, meta = load_policy(tmp_path / "run" / "last", kind="meta_policy")
+    assert meta["task"] == "cheetah_jog" and meta["action_names"] == ["cheetah_walk", "cheetah_run"]
+    assert module.obs_dim == OBSERVATION_DIM
