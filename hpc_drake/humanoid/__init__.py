@@ -9,6 +9,9 @@
     env.py           HumanoidEnv: hpc_drake/HumanoidWalk-v0, HumanoidRun-v0, HumanoidJog-v0
     registration.py  the env ids
 
+mjcf.py, model.py (finish_mjcf_plant), primitives.py and controller.py (build_composed_controller)
+also serve the half-cheetah, the lighter model (hpc_drake.cheetah).
+
 Nothing here is imported by `import hpc_drake` but the registration (no Drake import).
 See docs/humanoid.md.
 """
