@@ -23,7 +23,7 @@ import torch  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
 from hpc_drake.envs import TASK_ENV_IDS  # noqa: E402
-from hpc_drake.hierarchy import resolve_policies  # noqa: E402
+from hpc_drake.hierarchy import policy_tree  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
 from hpc_drake.robot.grasp import GRASP_POINT_IN_EE  # noqa: E402
 from hpc_drake.tasks import placing  # noqa: E402
@@ -54,7 +54,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     env = gym.make(TASK_ENV_IDS[args.task], mode="meta", deterministic=True)
-    policy = resolve_policies("shipped", task=args.task).meta_policy_fn
+    policy = policy_tree(args.task, "shipped").weights
     offsets = [offset_at_lift(env, policy, args.seed + k) for k in range(args.episodes)]
     offsets = np.array([o for o in offsets if o is not None])
     env.close()

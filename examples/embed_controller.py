@@ -5,7 +5,7 @@
         +------------------------------------ action -----------------------------------+
 
 Uses the shipped checkpoints in training/checkpoints/ where they exist, scripted policies
-elsewhere (hpc_drake.hierarchy.resolve_policies). Run: .venv/bin/python examples/embed_controller.py
+elsewhere (hpc_drake.hierarchy.policy_tree). Run: .venv/bin/python examples/embed_controller.py
 """
 
 import argparse
@@ -18,10 +18,10 @@ from pydrake.systems.primitives import VectorLogSink
 
 from hpc_drake.control.station import add_station
 from hpc_drake.envs.features_system import TaskFeatures
-from hpc_drake.hierarchy import resolve_policies
+from hpc_drake.hierarchy import policy_tree
 from hpc_drake.robot import scene
 from hpc_drake.robot.kinematics import solve_ik
-from hpc_drake.systems import build_compound_controller
+from hpc_drake.systems import POLICY_PERIOD, build_compound_controller
 from hpc_drake.tasks import make_task
 from hpc_drake.tasks.releasing import destination_xy_error, placed
 
@@ -35,14 +35,13 @@ def main(seconds: float = 12.0, seed: int = 0) -> dict:
     builder.Connect(plant.get_state_output_port(), features.GetInputPort("plant_state"))
     builder.Connect(plant.get_contact_results_output_port(), features.GetInputPort("contact_results"))
 
-    policies = resolve_policies("auto")
-    print(policies.describe())
-    # policy_period=0.05: the controller latches its observation once per 50 ms policy step
-    controller = builder.AddSystem(build_compound_controller(
-        "pick_and_place", primitives=policies.primitives, meta_policy=policies.meta_policy, policy_period=0.05))
+    tree = policy_tree("pick_and_place", "auto")  # which policy runs each task, loaded once
+    print(tree.describe())
+    # the controller latches its observation once per policy step (50 ms, its default)
+    controller = builder.AddSystem(build_compound_controller(tree, policy_period=POLICY_PERIOD))
     builder.Connect(features.GetOutputPort("observation"), controller.GetInputPort("observation"))
     builder.Connect(controller.GetOutputPort("action"), station.action_input)
-    weights_log = builder.AddSystem(VectorLogSink(2, publish_period=0.05))  # level 3: picking, placing
+    weights_log = builder.AddSystem(VectorLogSink(2, publish_period=POLICY_PERIOD))  # level 3: picking, placing
     builder.Connect(controller.GetOutputPort("weights"), weights_log.get_input_port())
     diagram = builder.Build()
 

@@ -41,17 +41,13 @@ import numbers
 from typing import Any, Sequence
 
 import numpy as np
+import torch
 
 RULES = ("hpc", "mcp", "binary")
 
-try:  # torch is a dependency, but keep the numpy path importable without it
-    import torch
-except ImportError:  # pragma: no cover
-    torch = None
-
 
 def _is_torch(x: Any) -> bool:
-    return torch is not None and isinstance(x, torch.Tensor)
+    return isinstance(x, torch.Tensor)
 
 
 @functools.lru_cache(maxsize=256)

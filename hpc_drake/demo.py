@@ -1,6 +1,6 @@
 """`hpc-drake demo`: the pick-and-place hierarchy (level 3 over 2 over 1) on seeded episodes.
 
-Policies (--primitives, hpc_drake.hierarchy.resolve_policies): "auto" (default) takes the
+Policies (--primitives, hpc_drake.hierarchy.policy_tree): "auto" (default) takes the
 shipped checkpoints of training/checkpoints/<task>/ where they exist and the scripted policies
 elsewhere; "scripted" and "shipped" force one or the other. The env runs in meta mode: its
 controller holds levels 2 and 1, and its action, the level-3 weights, comes from the level-3
@@ -69,33 +69,33 @@ def run(args) -> int:
 
     import hpc_drake  # noqa: F401  (registers the envs)
     from hpc_drake.checkpoints import CheckpointError
-    from hpc_drake.hierarchy import resolve_policies
+    from hpc_drake.hierarchy import policy_tree
 
     if args.episodes < 1:
         print(f"hpc-drake demo: error: --episodes must be >= 1, got {args.episodes}", file=sys.stderr)
         return 2
     try:
-        policies = resolve_policies(args.primitives, TASK)
+        tree = policy_tree(TASK, args.primitives)
     except CheckpointError as error:
         print(f"hpc-drake demo: error: {error}", file=sys.stderr)
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(f"policies ({args.primitives}):\n{policies.describe()}\n")
+    print(f"policies ({args.primitives}):\n{tree.describe()}\n")
     started = time.perf_counter()
 
     def make_env(**kwargs):
-        return gymnasium.make(ENV_ID, mode="meta", primitives=policies.primitives, deterministic=True, **kwargs)
+        return gymnasium.make(ENV_ID, mode="meta", primitives=tree, deterministic=True, **kwargs)
 
     # Only the plotted episode is recorded: a visualizer in the diagram costs time every step.
     env = make_env(meshcat=True)
     env.unwrapped.start_recording()
-    episodes = [run_episode(env, policies.meta_policy_fn, 0, args.seed, keep_weights=True)]
+    episodes = [run_episode(env, tree.weights, 0, args.seed, keep_weights=True)]
     html = env.unwrapped.save_recording(out / "episode.html")
     env.close()
     if args.episodes > 1:
         env = make_env()
-        episodes += [run_episode(env, policies.meta_policy_fn, k, args.seed + k) for k in range(1, args.episodes)]
+        episodes += [run_episode(env, tree.weights, k, args.seed + k) for k in range(1, args.episodes)]
         env.close()
     elapsed = time.perf_counter() - started
 
@@ -105,7 +105,7 @@ def run(args) -> int:
     from hpc_drake.diagrams import render
     from hpc_drake.systems import build_compound_controller
 
-    controller = build_compound_controller(TASK, primitives=policies.primitives, meta_policy=policies.meta_policy)
+    controller = build_compound_controller(tree)
     files["hierarchy_svg"], files["hierarchy_png"] = render(controller, out, "hierarchy", max_depth=HIERARCHY_MAX_DEPTH)
 
     summary = summarize(episodes)
@@ -113,12 +113,12 @@ def run(args) -> int:
     files["success"].write_text(
         f"# hpc-drake demo: {TASK}, level 3 over level 2 over level 1\n\n"
         f"{len(episodes)} deterministic episodes, seeds {args.seed}..{args.seed + len(episodes) - 1}, "
-        f"policies: {args.primitives}.\n\n## Policies\n\n{policies.describe()}\n\n## Episodes\n\n{table}\n\n"
+        f"policies: {args.primitives}.\n\n## Policies\n\n{tree.describe()}\n\n## Episodes\n\n{table}\n\n"
         f"The weights plot and the meshcat replay show episode 0 (seed {args.seed}).\n")
     files["success_json"].write_text(json.dumps({
         "task": TASK, "env_id": ENV_ID, "mode": args.primitives, "seed": args.seed, **summary,
         "episodes": [{k: v for k, v in asdict(e).items() if k != "weights"} for e in episodes],
-        "policies": policies.as_dict(), "recorded_episode": 0, "wall_time_s": round(elapsed, 2),
+        "policies": tree.as_dict(), "recorded_episode": 0, "wall_time_s": round(elapsed, 2),
     }, indent=2) + "\n")
 
     print(table)

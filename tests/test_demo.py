@@ -12,9 +12,9 @@ import torch
 
 from hpc_drake import checkpoints, demo
 from hpc_drake.checkpoints import CheckpointError, save_policy
-from hpc_drake.hierarchy import resolve_policies
+from hpc_drake.hierarchy import GaussianLeaf, policy_tree
 from hpc_drake.rl.networks import GaussianActor, WeightActor
-from hpc_drake.systems import CompoundSpec, build_compound_controller
+from hpc_drake.systems import ScriptedGrasping, ScriptedPickAndPlaceMeta, ScriptedPickingMeta, build_compound_controller
 from hpc_drake.systems.compound import neutral_observation
 from hpc_drake.tasks.spec import get_task
 
@@ -35,25 +35,27 @@ def _save(root, task, seed=0):
 def test_auto_uses_the_checkpoints_that_exist_and_scripted_policies_elsewhere(tmp_path):
     _save(tmp_path, "reaching")
     top = _save(tmp_path, "pick_and_place")
-    policies = resolve_policies("auto", checkpoint_root=tmp_path)
-    assert list(policies.sources) == ["pick_and_place", "picking", "placing", "reaching", "grasping", "releasing"]
-    assert {t for t, s in policies.sources.items() if s.shipped} == {"pick_and_place", "reaching"}
-    assert policies.sources["reaching"].detail == "123 steps, success 0.50"
-    # the same reaching checkpoint under both level-2 skills; scripted meta-policies for them
-    assert policies.primitives == {
-        "picking": CompoundSpec({"reaching": tmp_path / "reaching", "grasping": "scripted"}, "scripted"),
-        "placing": CompoundSpec({"reaching": tmp_path / "reaching", "releasing": "scripted"}, "scripted"),
-    }
-    assert policies.meta_policy == tmp_path / "pick_and_place"
+    tree = policy_tree("pick_and_place", "auto", checkpoint_root=tmp_path)
+    nodes = tree.nodes()
+    assert list(nodes) == ["pick_and_place", "picking", "placing", "reaching", "grasping", "releasing"]
+    assert {t for t, n in nodes.items() if n.source != "scripted"} == {"pick_and_place", "reaching"}
+    assert nodes["reaching"].source == str(tmp_path / "reaching")
+    assert nodes["reaching"].detail == "123 steps, success 0.50"
+    # one reaching node (one loaded checkpoint) under both level-2 skills; scripted meta-policies for them
+    picking, placing = tree.children
+    assert picking.children[0] is placing.children[0] is nodes["reaching"]
+    assert isinstance(picking.meta_policy, ScriptedPickingMeta) and isinstance(picking.children[1].policy,
+                                                                               ScriptedGrasping)
     obs = neutral_observation("pick_and_place")
     with torch.no_grad():
         expected = top(torch.tensor(obs, dtype=torch.float32)[None])[0].double().numpy()
-    np.testing.assert_allclose(policies.meta_policy_fn(obs), expected, rtol=1e-6)
-    assert "| reaching | 1 | primitive | shipped " in policies.describe()
-    assert "| grasping | 1 | primitive | scripted |" in policies.describe()
-    # the forms are what build_compound_controller takes
-    controller = build_compound_controller("pick_and_place", primitives=policies.primitives,
-                                           meta_policy=policies.meta_policy, policy_period=None)
+    np.testing.assert_allclose(tree.weights(obs), expected, rtol=1e-6)
+    assert "| reaching | 1 | primitive | checkpoint " in tree.describe()
+    assert "| grasping | 1 | primitive | scripted |" in tree.describe()
+    assert tree.as_dict()["pick_and_place"] == {"level": 3, "kind": "meta_policy", "detail": "123 steps, success 0.50",
+                                                "source": str(tmp_path / "pick_and_place")}
+    # the tree is what build_compound_controller takes
+    controller = build_compound_controller(tree, policy_period=None)
     context = controller.CreateDefaultContext()
     controller.GetInputPort("observation").FixValue(context, obs)
     np.testing.assert_allclose(controller.GetOutputPort("weights").Eval(context), expected, rtol=1e-6)
@@ -61,21 +63,21 @@ def test_auto_uses_the_checkpoints_that_exist_and_scripted_policies_elsewhere(tm
 
 def test_scripted_and_shipped_modes_and_bad_input(tmp_path):
     _save(tmp_path, "reaching")
-    scripted = resolve_policies("scripted", checkpoint_root=tmp_path)
-    assert not any(s.shipped for s in scripted.sources.values()) and scripted.meta_policy == "scripted"
-    weights = scripted.meta_policy_fn(neutral_observation("pick_and_place"))
-    assert weights.shape == (2,) and weights.sum() == pytest.approx(1.0)
+    scripted = policy_tree("pick_and_place", "scripted", checkpoint_root=tmp_path)
+    assert all(n.source == "scripted" for n in scripted.nodes().values())
+    np.testing.assert_array_equal(scripted.weights(neutral_observation("pick_and_place")),
+                                  ScriptedPickAndPlaceMeta()(neutral_observation("pick_and_place")))
     with pytest.raises(CheckpointError, match=r"pick_and_place/policy.json does not exist"):
-        resolve_policies("shipped", checkpoint_root=tmp_path)
+        policy_tree("pick_and_place", "shipped", checkpoint_root=tmp_path)
     with pytest.raises(ValueError, match="mode must be one of"):
-        resolve_policies("trained")
-    level_one = resolve_policies("auto", task="reaching", checkpoint_root=tmp_path)
-    assert level_one.primitives == tmp_path / "reaching" and level_one.meta_policy_fn is None
+        policy_tree("pick_and_place", "trained")
+    level_one = policy_tree("reaching", "auto", checkpoint_root=tmp_path)
+    assert isinstance(level_one, GaussianLeaf) and level_one.source == str(tmp_path / "reaching")
     # a checkpoint that is there but broken is an error, never silently replaced by a script
     (tmp_path / "grasping").mkdir()
     (tmp_path / "grasping" / "policy.json").write_text("{not json")
     with pytest.raises(CheckpointError, match="grasping/policy.json: corrupt JSON"):
-        resolve_policies("auto", checkpoint_root=tmp_path)
+        policy_tree("pick_and_place", "auto", checkpoint_root=tmp_path)
 
 
 def test_demo_writes_its_files_for_one_scripted_episode(tmp_path):

@@ -125,15 +125,15 @@ def real_observations() -> np.ndarray:
     shipped policy's features appear in it: reaching, grasping, lifting, carrying, releasing)."""
     if "pick_and_place" not in SHIPPED:
         pytest.skip("no shipped pick_and_place hierarchy")
-    from hpc_drake.hierarchy import resolve_policies
+    from hpc_drake.hierarchy import policy_tree
 
-    policies = resolve_policies("shipped")
-    env = gym.make("hpc_drake/PickAndPlace-v0", mode="meta", primitives=policies.primitives, deterministic=True)
+    tree = policy_tree("pick_and_place", "shipped")
+    env = gym.make("hpc_drake/PickAndPlace-v0", mode="meta", primitives=tree, deterministic=True)
     observations = []
     obs, _ = env.reset(seed=100_000)
     for _ in range(200):
         observations.append(obs)
-        obs, _, terminated, truncated, _ = env.step(policies.meta_policy_fn(obs).astype(np.float32))
+        obs, _, terminated, truncated, _ = env.step(tree.weights(obs).astype(np.float32))
         if terminated or truncated:
             break
     env.close()

@@ -28,6 +28,7 @@ from hpc_drake.envs.features_system import TaskFeatures
 from hpc_drake.robot import scene
 from hpc_drake.robot.kinematics import solve_ik
 from hpc_drake.robot.workcell import DEFAULT_TIME_STEP
+from hpc_drake.systems.tree import CompoundSpec, GaussianLeaf, TaskNode
 from hpc_drake.tasks import make_task
 
 MODES = ("flat", "meta")
@@ -57,17 +58,25 @@ class HpcTaskEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
+    def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str | None = None,
                  deterministic: bool = False, render_mode: str | None = None,
                  reward_shaping: bool = False, max_episode_steps: int | None = None,
                  decision_interval: int = 1,
                  time_step: float = DEFAULT_TIME_STEP,
                  controller_period: float = DEFAULT_CONTROLLER_PERIOD, meshcat=None):
-        """See the README for the kwargs; meshcat: True (start one) or a pydrake Meshcat."""
+        """See the README for the kwargs; meshcat: True (start one) or a pydrake Meshcat.
+        primitives (meta mode): a policy tree of the task or its sources (hpc_drake.hierarchy);
+        composition: the rule at every level, "hpc" by default (a tree holds its own)."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-        if composition not in RULES:
+        if composition is not None and composition not in RULES:
             raise ValueError(f"composition must be one of {RULES}, got {composition!r}")
+        if isinstance(primitives, TaskNode):
+            if composition is not None and composition != primitives.composition:
+                raise ValueError(f"composition={composition!r}, but the policy tree composes {primitives.task!r} "
+                                 f"by {primitives.composition!r}: leave composition out with a tree")
+            composition = primitives.composition
+        composition = composition or "hpc"
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.task = make_task(task, reward_shaping=reward_shaping)
@@ -118,11 +127,13 @@ class HpcTaskEnv(gym.Env):
         if self.mode == "flat":
             builder.ExportInput(st.action_input, "action")
         else:
+            from hpc_drake.hierarchy import tree_from_sources
             from hpc_drake.systems import build_compound_controller
 
+            # the env's action is the top weights; the tree's own top meta-policy is left out
+            tree = tree_from_sources(self.spec_task.name, primitives, "input", self.composition)
             controller = build_compound_controller(
-                self.spec_task.name, primitives=primitives, meta_policy="input",
-                composition=self.composition, deterministic=self.deterministic,
+                tree, deterministic=self.deterministic,
                 policy_period=None)  # our features change only at policy ticks when read
             self.controller = builder.AddSystem(controller)
             builder.Connect(features.GetOutputPort("observation"),
@@ -391,9 +402,12 @@ _UNKNOWN = object()
 def _sources_key(source):
     """A policy source (build_compound_controller's `primitives`, at any depth) as a hashable
     key, with the state of the checkpoint files it names or defaults to (a checkpoint written
-    again gives another key); _UNKNOWN for torch modules and callables."""
+    again gives another key); a policy tree is its own key (its nodes hash by identity: the
+    same tree object, the same policies); _UNKNOWN for torch modules and callables."""
     from hpc_drake import checkpoints
 
+    if isinstance(source, (TaskNode, GaussianLeaf)):
+        return ("tree", source)
     if source is None:
         return ("shipped", _files_state(checkpoints.DEFAULT_CHECKPOINT_ROOT))
     if isinstance(source, str) and source in ("scripted", "input"):
@@ -405,8 +419,6 @@ def _sources_key(source):
         if any(value is _UNKNOWN for _, value in items):
             return _UNKNOWN
         return ("children", tuple(sorted(items)), _sources_key(None))
-    from hpc_drake.systems.compound import CompoundSpec
-
     if isinstance(source, CompoundSpec):
         parts = (_sources_key(source.primitives), _sources_key(source.meta_policy))
         return _UNKNOWN if _UNKNOWN in parts else ("compound", *parts, source.composition)

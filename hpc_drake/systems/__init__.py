@@ -1,7 +1,8 @@
 """The Drake systems of the HPC hierarchy and the builder of a task's compound controller.
 
-`build_compound_controller(task, primitives=None, meta_policy=None, composition="hpc",
-deterministic=True)` is the public entry point; see hpc_drake/systems/compound.py.
+`build_compound_controller(tree)` (or `(task, primitives=..., meta_policy=...)`) is the public
+entry point; see hpc_drake/systems/compound.py. The policy tree it takes: hpc_drake/systems/tree.py,
+made by hpc_drake.hierarchy.
 """
 
 from hpc_drake.systems.blocks import (  # noqa: F401
@@ -14,7 +15,7 @@ from hpc_drake.systems.blocks import (  # noqa: F401
     StateSiever,
     latch_inputs,
 )
-from hpc_drake.systems.compound import CompoundSpec, build_compound_controller, controller_diagrams  # noqa: F401
+from hpc_drake.systems.compound import build_compound_controller, controller_diagrams  # noqa: F401
 from hpc_drake.systems.scripted import (  # noqa: F401
     ScriptedGrasping,
     ScriptedPickAndPlaceLevel1Meta,
@@ -26,10 +27,12 @@ from hpc_drake.systems.scripted import (  # noqa: F401
     scripted_meta_policy,
     scripted_primitive,
 )
+from hpc_drake.systems.tree import CompoundSpec, GaussianLeaf, PolicyTree, TaskNode  # noqa: F401
 
 __all__ = [
     "POLICY_PERIOD", "ActionSquash", "GaussianComposer", "MetaPolicySystem", "PolicyStepLatch",
-    "PrimitiveSystem", "StateSiever", "latch_inputs", "CompoundSpec", "build_compound_controller", "controller_diagrams",
+    "PrimitiveSystem", "StateSiever", "latch_inputs", "CompoundSpec", "GaussianLeaf", "PolicyTree", "TaskNode",
+    "build_compound_controller", "controller_diagrams",
     "ScriptedReaching", "ScriptedGrasping", "ScriptedReleasing", "ScriptedPickingMeta",
     "ScriptedPlacingMeta", "ScriptedPickAndPlaceMeta", "ScriptedPickAndPlaceLevel1Meta",
     "scripted_primitive", "scripted_meta_policy",

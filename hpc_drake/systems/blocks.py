@@ -27,7 +27,7 @@ import math
 from typing import Any, Callable, Sequence
 
 import numpy as np
-
+import torch
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
@@ -36,11 +36,6 @@ from hpc_drake.rl.inference import NumpyGaussianPolicy, numpy_policy
 from hpc_drake.tasks.spec import FEATURE_SIZES, feature_slices
 
 POLICY_PERIOD = 0.05  # s, one policy step (20 Hz)
-
-try:
-    import torch
-except ImportError:  # pragma: no cover
-    torch = None
 
 
 def _input_tickets(system: LeafSystem, ports) -> set:
@@ -143,7 +138,7 @@ def policy_callable(policy: Any, kind: str, obs_dim: int, out_dim: int) -> Calla
     has them, must match."""
     if kind not in (GAUSSIAN, WEIGHTS):
         raise ValueError(f"policy kind must be {GAUSSIAN!r} or {WEIGHTS!r}, got {kind!r}")
-    if torch is not None and isinstance(policy, torch.nn.Module):
+    if isinstance(policy, torch.nn.Module):
         _check_module_dims(policy, obs_dim, out_dim, "act_dim" if kind == GAUSSIAN else "num_primitives")
         fast = numpy_policy(policy)
         if fast is not None:
