@@ -187,7 +187,10 @@ def test_action_squash_deterministic_and_sampled_once_per_policy_step():
     np.testing.assert_array_equal(a[0], a[1])  # same policy step: same sample
     np.testing.assert_array_equal(a[0], a[2])
     assert not np.allclose(a[2], a[3]) and not np.allclose(a[3], a[4])  # a new sample per step
-    assert np.all(np.abs(a) <= 1.0)
+    # each is tanh(mean + std * noise), the noise drawn from (seed, policy-step index)
+    for row, step in zip(a, [0, 0, 0, 1, 2]):
+        noise = np.random.default_rng([3, step]).standard_normal(3)
+        np.testing.assert_array_equal(row, np.tanh(mean + std * noise))
     np.testing.assert_array_equal(a, run(3, [0.01, 0.02, 0.049, 0.06, 0.11]))  # reproducible
     assert not np.allclose(a, run(4, [0.01, 0.02, 0.049, 0.06, 0.11]))
     with pytest.raises(ValueError, match="seed"):
@@ -232,7 +235,6 @@ def test_two_level_scripted_compound_in_a_user_diagram():
     controller = build_compound_controller("picking", primitives={"reaching": reaching, "grasping": "scripted"},
                                            meta_policy="scripted")
     context, actions = _simulate(controller, obs)
-    assert actions.shape[1] >= 500 and np.all(np.abs(actions) <= 1.0)
     # evaluated once per policy step: 20 steps in [0, 1) s + one read before the first update
     assert reaching.calls <= 22
     # action_mean = compose of the children on their sieved observations
@@ -240,6 +242,9 @@ def test_two_level_scripted_compound_in_a_user_diagram():
                       ScriptedGrasping()(sieve(obs, "picking", "grasping")))
     weights = ScriptedPickingMeta()(obs)
     mean, std = compose(list(means), list(stds), weights, [list(range(6)), list(range(7))], 7)
+    # every 2 ms read of the action (the observation held) is tanh of that composed mean
+    assert actions.shape[1] >= 500
+    np.testing.assert_allclose(actions, np.tile(np.tanh(mean)[:, None], actions.shape[1]), rtol=1e-12)
     np.testing.assert_allclose(controller.GetOutputPort("action_mean").Eval(context), mean, rtol=1e-12)
     np.testing.assert_allclose(controller.GetOutputPort("action_std").Eval(context), std, rtol=1e-12)
     np.testing.assert_allclose(controller.GetOutputPort("weights").Eval(context), weights, rtol=1e-12)
@@ -252,7 +257,6 @@ def test_three_level_scripted_compound_weights_sum_to_one_at_each_level():
     assert names == ["action", "action_mean", "action_std", "weights", "picking_weights", "placing_weights"]
     obs = observation("pick_and_place", **SCENE)
     context, actions = _simulate(controller, obs)
-    assert np.all(np.abs(actions) <= 1.0)
     for port in ("weights", "picking_weights", "placing_weights"):
         weights = controller.GetOutputPort(port).Eval(context)
         assert weights.shape == (2,) and weights.sum() == pytest.approx(1.0) and (weights >= 0).all()
@@ -263,9 +267,15 @@ def test_three_level_scripted_compound_weights_sum_to_one_at_each_level():
     for child, system in (("picking", picking), ("placing", placing)):
         c = evaluate(system, observation=sieve(obs, "pick_and_place", child))
         children.append((system.GetOutputPort("action_mean").Eval(c), system.GetOutputPort("action_std").Eval(c)))
-    mean, _ = compose([children[0][0], children[1][0]], [children[0][1], children[1][1]],
-                      ScriptedPickAndPlaceMeta()(obs), [list(range(7))] * 2, 7)
+    mean, std = compose([children[0][0], children[1][0]], [children[0][1], children[1][1]],
+                        ScriptedPickAndPlaceMeta()(obs), [list(range(7))] * 2, 7)
     np.testing.assert_allclose(controller.GetOutputPort("action_mean").Eval(context), mean, rtol=1e-12)
+    # sampled: each read is tanh(mean + std * noise) of its policy step's noise (seed 1), and
+    # every one of the 20 policy steps in [0, 1) s got its own
+    samples = np.array([np.tanh(mean + std * np.random.default_rng([1, k]).standard_normal(7)) for k in range(20)])
+    match = [int(np.argmin(np.abs(samples - a).max(axis=1))) for a in actions.T]
+    np.testing.assert_allclose(actions.T, samples[match], rtol=1e-12, atol=1e-15)
+    assert set(match) == set(range(20)) and match == sorted(match)
     assert {s.get_name() for s in controller.GetSystems()} >= {
         "pick_and_place_observation_latch", "picking_siever", "picking_controller", "placing_controller",
         "pick_and_place_meta_policy", "pick_and_place_composer", "pick_and_place_action_squash"}
@@ -479,7 +489,12 @@ def test_level1_direct_controller_composes_three_skills():
     action = controller.GetOutputPort("action").Eval(context)
     assert weights.shape == (3,) and weights.sum() == pytest.approx(1.0)
     assert weights[0] > 0.99  # far from the box, on the table: reaching
-    assert action.shape == (7,) and np.all(np.abs(action) <= 1.0)
+    obs = observation("pick_and_place_level1", **SCENE)
+    skills = (("reaching", ScriptedReaching()), ("grasping", ScriptedGrasping()), ("releasing", ScriptedReleasing()))
+    means, stds = zip(*(policy(sieve(obs, "pick_and_place_level1", name)) for name, policy in skills))
+    mean, _ = compose(list(means), list(stds), ScriptedPickAndPlaceLevel1Meta()(obs),
+                      [list(range(6)), list(range(7)), list(range(7))], 7)
+    np.testing.assert_allclose(action, np.tanh(mean), rtol=1e-12)
 
 
 def test_scripted_policies_batched_equals_one_by_one():
@@ -522,8 +537,26 @@ def test_latched_controller_has_no_direct_feedthrough_so_it_closes_a_loop():
 def test_negative_input_weights_raise_naming_the_system():
     controller = build_compound_controller("picking", primitives="scripted", meta_policy="input", policy_period=None)
     c = evaluate(controller, observation=observation("picking", **SCENE), weights=[-1.0, 2.0])
-    with pytest.raises(ValueError, match="picking_weights_input: weights must be finite, >= 0"):
+    with pytest.raises(ValueError, match="picking_weights_input: weights must be finite and >= 0"):
         controller.GetOutputPort("action").Eval(c)
+
+
+def test_all_zero_weights_are_the_uniform_weights_as_in_the_env():
+    """[0, 0] lies in the meta action space Box(0, 1): the controller takes it as the env does."""
+    controller = build_compound_controller("picking", primitives="scripted", meta_policy="input", policy_period=None)
+    obs = observation("picking", **SCENE)
+    zero, uniform = (evaluate(controller, observation=obs, weights=w) for w in ([0.0, 0.0], [0.5, 0.5]))
+    np.testing.assert_array_equal(controller.GetOutputPort("weights").Eval(zero), [0.5, 0.5])
+    for port in ("action", "action_mean", "action_std"):
+        np.testing.assert_array_equal(controller.GetOutputPort(port).Eval(zero),
+                                      controller.GetOutputPort(port).Eval(uniform))
+    meta = MetaPolicySystem(lambda obs: np.zeros(3), 4, 3)  # a meta-policy's zeros too
+    np.testing.assert_array_equal(meta.GetOutputPort("weights").Eval(evaluate(meta, observation=np.ones(4))),
+                                  np.full(3, 1 / 3))
+    for bad in ([np.nan, 0.0], [-0.0, -1.0]):
+        c = evaluate(controller, observation=obs, weights=bad)
+        with pytest.raises(ValueError, match="weights must be finite and >= 0"):
+            controller.GetOutputPort("weights").Eval(c)
 
 
 def test_controller_diagrams_for_the_renderer():

@@ -1,13 +1,15 @@
 """The Drake systems of the hierarchy: latch, siever, primitive, meta-policy, composer, squash.
 
-Timing (why these systems hold almost no state). A compound controller is evaluated once per
-policy step (20 Hz) while the plant (2 ms) and the OSC (500 Hz) pull its `action` output far
-more often. The controller therefore latches its inputs once per policy step
+Timing (why these systems hold almost no state). A compound controller runs once per policy
+step (POLICY_PERIOD, 20 Hz) in a diagram whose plant steps every 5 ms and whose OSC runs at
+100 Hz (hpc_drake.control.station). Its `action` is read at each policy tick by the station's
+action latch, and other readers (the env's info hold, a user's logger) read its outputs at
+their own times. The controller therefore latches its inputs once per policy step
 (PolicyStepLatch: a periodic discrete update, plus an initialization event so the first
 policy step sees the initial observation), and every system downstream is a pure function of
 its inputs whose outputs are Drake-cached with ONLY their input ports as prerequisites (not
 time, not the context's other state). Between two latch updates nothing they depend on
-changes, so every pull is a cache hit and the policies run once per policy step.
+changes, so every read is a cache hit and the policies run once per policy step.
 Why not a discrete state in every system: discrete updates that fire at the same instant all
 read the pre-update context, so a chain siever -> primitive -> composer of periodic systems
 would lag one policy step per link (three levels = several steps of delay). One latch at the
@@ -221,14 +223,16 @@ _sum, _min = np.add.reduce, np.minimum.reduce
 
 class MetaPolicySystem(LeafSystem):
     """Runs a meta-policy: input `observation`, output `weights` (num_primitives, on the simplex:
-    the policy's non-negative output, normalised to sum 1). With the identity as policy and
-    input_name="weights" it checks and normalises weights given from outside."""
+    the policy's non-negative output, normalised to sum 1; all zeros are no preference, the
+    uniform weights, as in the envs' meta action space Box(0, 1)). With the identity as policy
+    and input_name="weights" it checks and normalises weights given from outside."""
 
     def __init__(self, policy: Any, obs_dim: int, num_primitives: int, name: str = "meta_policy",
                  input_name: str = "observation"):
         super().__init__()
         self.policy, self.obs_dim, self.num_primitives = policy, obs_dim, num_primitives
         self._run = policy_callable(policy, WEIGHTS, obs_dim, num_primitives)
+        self._uniform = np.full(num_primitives, 1.0 / num_primitives)
         self._input = self.DeclareVectorInputPort(input_name, obs_dim)
         self.DeclareVectorOutputPort("weights", num_primitives, self._calc, _input_tickets(self, [self._input]))
         self.set_name(name)
@@ -241,9 +245,11 @@ class MetaPolicySystem(LeafSystem):
                 raise ValueError(f"{self.get_name()}: policy returned weights {w.shape}, "
                                  f"expected ({self.num_primitives},)")
         total = _sum(w)
-        # a NaN or inf makes the sum non-finite; then >= 0 and not all zero
+        # a NaN or inf makes the sum non-finite; then >= 0 (so a zero sum is all zeros)
         if not (math.isfinite(total) and total > 0 and _min(w) >= 0):
-            raise ValueError(f"{self.get_name()}: weights must be finite, >= 0 and not all zero, got {w}")
+            if not (math.isfinite(total) and total == 0 and _min(w) >= 0):
+                raise ValueError(f"{self.get_name()}: weights must be finite and >= 0, got {w}")
+            w, total = self._uniform, 1.0
         output.SetFromVector(w / total)
 
 
