@@ -134,6 +134,13 @@ def test_sweep_eval_every_and_a_variants_own_clash(tmp_path):
     ("[sweep]\nbase = 'missing.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\n", "does not exist"),
     ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nlr = 3\n", "unknown field(s) ['lr']"),
     ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.'a b']\n", "a variant name is a directory name"),
+    # the checks `train` makes across fields, made here before Ray starts
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nenv.kwargs.gravity = 9.8\n",
+     "[env] kwargs: got an unexpected keyword argument 'gravity'"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\n"
+     "env.id = 'hpc_drake/Picking-v0'\nalgo.name = 'meta_sac'\n", "[algo] name = \"meta_sac\" trains weights"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nalgo.warmup_steps = 0\n"
+     "algo.normalize_obs = true\n", "normalize_obs needs warmup_steps > 0"),
 ])
 def test_bad_sweep_files_name_the_field(tmp_path, text, message):
     (tmp_path / "base.toml").write_text(BASE)

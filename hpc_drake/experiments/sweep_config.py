@@ -33,7 +33,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from hpc_drake.rl.config import ConfigError, ExperimentConfig, config_from_dict
+from hpc_drake.rl.config import ConfigError, ExperimentConfig, check_config, config_from_dict
 
 SWEEP_FIELDS = {"base", "seeds", "total_steps", "eval_every"}
 VARIANT_FIELDS = {"base", "env", "algo", "train"}
@@ -173,6 +173,6 @@ def load_sweep(path) -> Sweep:
                               "[train] eval_every")
     sweep = Sweep(name=path.stem, path=path, seeds=list(seeds), total_steps=steps, variants=variants,
                   eval_every=every)
-    for variant in variants:  # every trial's config is checked now, not when its turn comes
-        sweep.trial_config(Trial(variant, seeds[0]), Path("runs"))
+    for variant in variants:  # every trial's config is checked now, as train checks it, not when its turn comes
+        check_config(sweep.trial_config(Trial(variant, seeds[0]), Path("runs")))
     return sweep

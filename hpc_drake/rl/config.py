@@ -121,6 +121,23 @@ def config_from_dict(data: dict, *, source: str = "<config>", name: str = "exper
     )
 
 
+def check_config(config: ExperimentConfig) -> None:
+    """The checks across fields that `train` makes before it builds anything, for a sweep to
+    make on every trial's config before Ray starts: the evaluation seeds below the training
+    ones, the normaliser's warm-up, the algorithm fitting the env, the env's keywords."""
+    from hpc_drake.rl.evaluate import HELD_OUT_SEEDS
+
+    train, algo = config.train, config.algo
+    if train.eval_episodes and train.eval_seed + train.eval_episodes > HELD_OUT_SEEDS:
+        raise ConfigError(f"{config.path}: [train] eval_seed + eval_episodes must be <= 2**30 (held-out seeds)")
+    if algo.normalize_obs and algo.warmup_steps == 0:
+        raise ConfigError(f"{config.path}: [algo] normalize_obs needs warmup_steps > 0 (its statistics come from "
+                          f"the warm-up)")
+    check_algo_fits_env(config)
+    check_env_kwargs(config.env.id, config.env.kwargs, f"{config.path}: [env] kwargs")
+    check_env_kwargs(config.env.id, config.eval_env_kwargs, f"{config.path}: [env] eval_kwargs")
+
+
 def check_env_kwargs(env_id: str, kwargs: dict, where: str) -> None:
     """That gymnasium.make(env_id, **kwargs) would pass every keyword to a parameter of the
     env (a misspelt one otherwise surfaces as a TypeError traceback from inside gymnasium).

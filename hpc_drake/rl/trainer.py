@@ -38,7 +38,7 @@ import numpy as np
 import torch
 
 from hpc_drake.baselines.composenet_sac import ComposeNetSAC
-from hpc_drake.rl.config import ConfigError, ExperimentConfig, check_algo_fits_env, check_env_kwargs
+from hpc_drake.rl.config import ConfigError, ExperimentConfig, check_config
 from hpc_drake.rl.envutil import ActionMap, box_dim, describe_env, make_env, observation_feature_names, policy_fn
 from hpc_drake.rl.evaluate import HELD_OUT_SEEDS, evaluate_policy, write_json
 from hpc_drake.rl.logger import LOSS_COLUMNS, CSVLogger, Progress, TensorBoardLogger
@@ -162,16 +162,10 @@ def _seeds(seed: int, stream: int) -> list[int]:
 class Trainer:
     def __init__(self, config: ExperimentConfig, *, resume: bool = False, overwrite: bool = False):
         self.config = config
-        train, algo = config.train, config.algo
+        train = config.train
         self.out_dir = Path(train.out_dir or Path("runs") / config.name)
         self.checkpoint_path = self.out_dir / CHECKPOINT_NAME
-        if train.eval_episodes and train.eval_seed + train.eval_episodes > HELD_OUT_SEEDS:
-            raise ConfigError(f"{config.path}: [train] eval_seed + eval_episodes must be <= 2**30 (held-out seeds)")
-        if algo.normalize_obs and algo.warmup_steps == 0:
-            raise ConfigError(f"{config.path}: [algo] normalize_obs needs warmup_steps > 0 (its statistics come from the warm-up)")
-        check_algo_fits_env(config)
-        check_env_kwargs(config.env.id, config.env.kwargs, f"{config.path}: [env] kwargs")
-        check_env_kwargs(config.env.id, config.eval_env_kwargs, f"{config.path}: [env] eval_kwargs")
+        check_config(config)
         self._check_run_dir(resume, overwrite)
         self.env = self.eval_env = None
         self._lock = RunLock(self.out_dir)
