@@ -30,7 +30,8 @@ from pydrake.systems.primitives import ConstantVectorSource, ZeroOrderHold  # no
 
 from hpc_drake.composition import compose  # noqa: E402
 from hpc_drake.rl.networks import GaussianActor, WeightActor  # noqa: E402
-from hpc_drake.systems import CompoundSpec, build_compound_controller  # noqa: E402
+from hpc_drake.systems import POLICY_PERIOD, CompoundSpec, build_compound_controller  # noqa: E402
+from hpc_drake.tasks.picking import PREGRASP_HEIGHT  # noqa: E402
 from hpc_drake.tasks.spec import get_task  # noqa: E402
 
 
@@ -69,7 +70,7 @@ def scene_observations(n: int, seed: int = 0) -> np.ndarray:
     obs[:, s["touch"]] = rng.integers(0, 2, (n, 1))
     obs[:, s["object_position"]] = rng.uniform([0.55, -0.1, 0.03], [0.75, 0.1, 0.2], (n, 3))
     obs[:, s["destination"]] = [0.4, 0.3, 0.05]
-    obs[:, s["reach_target_position"]] = obs[:, s["object_position"]] + [0, 0, 0.12]
+    obs[:, s["reach_target_position"]] = obs[:, s["object_position"]] + [0, 0, PREGRASP_HEIGHT]
     obs[:, s["reach_target_orientation"]] = down
     return obs
 
@@ -180,7 +181,7 @@ def policy_step_in_simulation(seconds: float = 5.0) -> tuple[float, float]:
         simulator.AdvanceTo(seconds)
         return time.process_time() - start
 
-    steps = seconds / 0.05
+    steps = seconds / POLICY_PERIOD
     with_c = [run(True) for _ in range(3)]
     without = [run(False) for _ in range(3)]
     return (min(with_c) - min(without)) / steps, min(without) / steps

@@ -27,7 +27,7 @@ from pydrake.systems.analysis import Simulator  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 
 from hpc_drake.control.station import build_station  # noqa: E402
-from hpc_drake.robot.scripted_pick import run_scripted_pick  # noqa: E402
+from hpc_drake.control.scripted_pick import run_scripted_pick  # noqa: E402
 from hpc_drake.robot.workcell import make_workcell  # noqa: E402
 
 POLICY_STEP = 0.05

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hpc_drake.control.action_to_target import POLICY_PERIOD
+
 TASK, ENV_ID = "pick_and_place", "hpc_drake/PickAndPlace-v0"
 # Demo episodes reset with seeds that nothing else uses: training episodes use >= 2**30, the
 # periodic evaluations 0.., the held-out evaluations 100000.., selection 200000.., diagnostics
@@ -171,7 +173,7 @@ def episode_table(episodes: list[Episode], summary: dict) -> str:
     return "\n".join(rows)
 
 
-def plot_weights(episode: Episode, path, period: float = 0.05) -> None:
+def plot_weights(episode: Episode, path, period: float = POLICY_PERIOD) -> None:
     """Level-2 weights (picking vs placing) on top, level-1 weights below, against time."""
     import matplotlib
 

@@ -11,7 +11,7 @@ import hpc_drake  # noqa: F401  (registers the envs)
 from hpc_drake.envs import ENV_IDS
 from hpc_drake.robot import scene
 from hpc_drake.tasks import grasping, placing, reaching, releasing
-from hpc_drake.tasks.base import grasp_ee_position, rotation_angle
+from hpc_drake.tasks.base import grasp_ee_position
 from hpc_drake.tasks.features import rotation_from_6d
 
 LEVEL1 = ["hpc_drake/Reaching-v0", "hpc_drake/Grasping-v0", "hpc_drake/Releasing-v0"]

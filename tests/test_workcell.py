@@ -11,7 +11,7 @@ from hpc_drake.control.station import build_station
 from hpc_drake.robot import scene
 from hpc_drake.robot.grasp import FINGER_CONTACT_ANGLE, GRASP_DEPTH, GRASP_Y_OFFSET, compute_grasp
 from hpc_drake.robot.ready_pose import compute_ready_q
-from hpc_drake.robot.scripted_pick import run_scripted_pick
+from hpc_drake.control.scripted_pick import run_scripted_pick
 from hpc_drake.robot.workcell import make_workcell
 
 

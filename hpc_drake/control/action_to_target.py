@@ -31,23 +31,19 @@ from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import DiscreteTimeIntegrator
 
-from hpc_drake.control.osc import POSE_SIZE, rotation_to_quat, validate_pose
+from hpc_drake.control.osc import POSE_SIZE, validate_pose
+from hpc_drake.rotations import rotation_to_quat
 from hpc_drake.robot import scene
 
 POSITION_SCALE = 1.0 / 25.0  # m per unit action
 ROTATION_SCALE = 1.0 / 5.0  # rad per unit action
 GRIPPER_SCALE = 1.0 / 10.0  # rad per unit action
-POLICY_PERIOD = 0.05  # s (20 Hz)
+POLICY_PERIOD = 0.05  # s (20 Hz): one policy step, the period of every policy system (hpc_drake.systems)
 
 
 def pose_to_vector(X: RigidTransform) -> np.ndarray:
     """RigidTransform -> [x, y, z, qw, qx, qy, qz]."""
     return np.concatenate([X.translation(), rotation_to_quat(X.rotation().matrix())])
-
-
-def vector_to_pose(pose) -> RigidTransform:
-    pose = validate_pose(pose, "pose")
-    return RigidTransform(Quaternion(pose[3:]), pose[:3])
 
 
 def apply_action(pose: np.ndarray, action: np.ndarray) -> np.ndarray:

@@ -67,27 +67,6 @@ def validate_pose(pose, what: str = "ee_target_pose") -> np.ndarray:
     return out
 
 
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions [w, x, y, z]."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ])
-
-
-def rotation_to_quat(R: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> unit quaternion [w, x, y, z] (w >= 0)."""
-    from pydrake.math import RotationMatrix
-
-    q = RotationMatrix(R).ToQuaternion()
-    wxyz = np.array([q.w(), q.x(), q.y(), q.z()])
-    return wxyz if wxyz[0] >= 0 else -wxyz
-
-
 class OperationalSpaceController(LeafSystem):
     """abr_control's OSC over a control plant; see the module docstring for ports and law.
 

@@ -21,6 +21,11 @@ GRASP_Y_OFFSET = -0.00208
 GRASP_POINT_IN_EE = np.array([0.0, GRASP_Y_OFFSET, GRASP_DEPTH])
 FINGER_CONTACT_ANGLE = 0.6232  # rad: all three fingers touch the held box (compute_grasp)
 FINGERTIP_CONTACT_Z_IN_EE = 0.034  # m: where along ee z the fingertips meet the box
+# The scripted grasps (systems.scripted.ScriptedGrasping, control.scripted_pick) hover the ee
+# this far straight above its grasp pose, then descend. The picking task's reaching target,
+# tasks.picking.PREGRASP_HEIGHT (0.12), is another number on purpose: it is a feature the
+# trained policies saw, and each value is what its shipped results were measured with.
+APPROACH_HEIGHT = 0.10  # m
 
 
 def compute_grasp(depth: float = GRASP_DEPTH, y_offset: float = GRASP_Y_OFFSET,

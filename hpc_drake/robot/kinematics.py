@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.multibody.tree import JacobianWrtVariable
 
-
-def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector w with exp([w]x) R = R_target."""
-    angle_axis = RotationMatrix(R_target @ R.T).ToAngleAxis()
-    return angle_axis.angle() * angle_axis.axis()
+from hpc_drake.rotations import rotation_error
 
 
 def solve_ik(plant, context, arm, ee_frame, X_WE_target: RigidTransform, q0,

@@ -34,10 +34,9 @@ from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuil
 from pydrake.systems.primitives import MatrixGain
 
 from hpc_drake.composition import RULES, compose, compose_arrays
+from hpc_drake.control.action_to_target import POLICY_PERIOD  # noqa: F401  (the systems' default step)
 from hpc_drake.rl.inference import NumpyGaussianPolicy, numpy_policy
 from hpc_drake.tasks.spec import FEATURE_SIZES, feature_slices
-
-POLICY_PERIOD = 0.05  # s, one policy step (20 Hz)
 
 
 def _input_tickets(system: LeafSystem, ports) -> set:

@@ -27,16 +27,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hpc_drake.control.action_to_target import POSITION_SCALE, ROTATION_SCALE
 from hpc_drake.robot import grasp as robot_grasp
+from hpc_drake.rotations import WORLD_DOWN, orientation_error, rotation_from_6d, rotation_vector  # noqa: F401
+from hpc_drake.rotations import cross as _cross  # noqa: F401
+from hpc_drake.rotations import row_norm as _norm
+from hpc_drake.rotations import tool_axis_error
 from hpc_drake.robot import scene
-from hpc_drake.tasks.base import LIFTED_CLEARANCE, grasp_ee_position
+from hpc_drake.tasks.base import LIFTED_CLEARANCE, box_lifted, grasp_ee_position
 from hpc_drake.tasks.spec import get_task
 
 # --- shared -------------------------------------------------------------------------------
 SCRIPTED_STD = 0.3  # pre-tanh std of every scripted primitive's Gaussian (all dims)
-POSITION_GAIN = 25.0 * 1.5  # pre-tanh action per metre: 1.5x the error per step, since the OSC covers only part of an increment within one step
-ORIENTATION_GAIN = 5.0 * 1.5  # pre-tanh action per radian, likewise
-TOOL_AXIS_DOWN = np.array([0.0, 0.0, -1.0])  # target direction of the EE z axis (world)
+# pre-tanh action per metre: 1.5x the error per step, since the OSC covers only part of an
+# increment within one step (1 / POSITION_SCALE is one error's worth)
+POSITION_GAIN = 1.5 / POSITION_SCALE
+ORIENTATION_GAIN = 1.5 / ROTATION_SCALE  # pre-tanh action per radian, likewise
+TOOL_AXIS_DOWN = WORLD_DOWN  # target direction of the EE z axis (world)
 TOUCH_THRESHOLD = 0.5  # touch feature above this = the hand touches the object
 GRIPPER_ACTION = 2.0  # pre-tanh gripper magnitude: tanh(2) = 0.96 -> ~0.1 rad per step
 
@@ -45,7 +52,7 @@ GRIPPER_ACTION = 2.0  # pre-tanh gripper magnitude: tanh(2) = 0.96 -> ~0.1 rad p
 # box centre sits at GRASP_POINT_IN_EE in the EE frame when held, and the fingers touch it at
 # FINGER_CONTACT_ANGLE. The EE goes to object - R_DOWN @ GRASP_POINT_IN_EE, as the tasks'
 # grasp_ee_position (hpc_drake.tasks.base) computes it.
-APPROACH_HEIGHT = 0.10  # m, hover height of the EE above the grasp pose before descending
+APPROACH_HEIGHT = robot_grasp.APPROACH_HEIGHT  # m, hover height of the EE above the grasp pose
 DESCEND_XY_TOLERANCE = 0.02  # m, descend only when the EE is this close above the grasp pose
 GRASP_TOLERANCE = 0.015  # m, close the fingers when the EE is this close to the grasp pose
 # closed = within 0.05 rad of the angle at which the fingers meet the held box
@@ -58,142 +65,13 @@ RETREAT_ACTION = 0.3  # pre-tanh dz once the object is let go (move the hand awa
 
 # --- meta-policies ------------------------------------------------------------------------
 PICK_SWITCH_DISTANCE = 0.15  # m, EE-to-grasp-pose distance below which grasping takes over
-# (the picking task's reaching target is a pre-grasp pose 0.12 m above the grasp pose)
+# (the picking task's reaching target is a pre-grasp pose tasks.picking.PREGRASP_HEIGHT above the grasp pose)
 PLACE_SWITCH_XY = 0.05  # m, object-to-destination xy distance below which releasing takes over
 BLEND_WIDTH = 0.01  # m, width of the logistic blend between two level-1 primitives
 OBJECT_REST_Z = scene.BOX_REST_Z  # m, height of the box centre resting on the table
 # the box counts as lifted (touched, this far above its rest height) by the tasks' own rule,
 # which also switches pick_and_place's reach target from pre-grasp to place
 
-
-
-# --- rotation helpers (batched over leading dims) ------------------------------------------
-# Written with plain arithmetic: np.cross / np.linalg.norm cost tens of microseconds each on
-# small arrays, and these run several times per policy step.
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _norm(x: np.ndarray, keepdims: bool = True) -> np.ndarray:
-    return np.sqrt(np.sum(x * x, axis=-1, keepdims=keepdims))
-
-
-def rotation_from_6d(six: np.ndarray) -> np.ndarray:
-    """(..., 6) = [R[:, 0], R[:, 1]] -> (..., 3, 3) rotation matrix (Gram-Schmidt)."""
-    six = np.asarray(six, dtype=float)
-    if six.ndim == 1:
-        return np.array(_rotation_from_6d_single(*six.tolist()))
-    c0, c1 = six[..., 0:3], six[..., 3:6]
-    r0 = c0 / _norm(c0)
-    c1 = c1 - np.sum(r0 * c1, axis=-1, keepdims=True) * r0
-    r1 = c1 / _norm(c1)
-    return np.stack([r0, r1, _cross(r0, r1)], axis=-1)
-
-
-def _rotation_from_6d_single(a0, a1, a2, b0, b1, b2):
-    """One observation's rotation, in Python floats (the 1-D fast path; same maths)."""
-    n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    a0, a1, a2 = a0 / n, a1 / n, a2 / n
-    d = a0 * b0 + a1 * b1 + a2 * b2
-    b0, b1, b2 = b0 - d * a0, b1 - d * a1, b2 - d * a2
-    n = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-    b0, b1, b2 = b0 / n, b1 / n, b2 / n
-    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-    return [[a0, b0, c0], [a1, b1, c1], [a2, b2, c2]]
-
-
-def _rotation_vector_single(m) -> list[float]:
-    """One rotation (nested lists) -> rotation vector, Shepperd's method in Python floats."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
-    trace = m00 + m11 + m22
-    best = max(trace, m00, m11, m22)
-    s = math.sqrt(max(1.0 + 2.0 * best - trace, 1e-12))
-    if best == trace:
-        w, x, y, z = s / 2, (m21 - m12) / (2 * s), (m02 - m20) / (2 * s), (m10 - m01) / (2 * s)
-    elif best == m00:
-        w, x, y, z = (m21 - m12) / (2 * s), s / 2, (m01 + m10) / (2 * s), (m02 + m20) / (2 * s)
-    elif best == m11:
-        w, x, y, z = (m02 - m20) / (2 * s), (m01 + m10) / (2 * s), s / 2, (m12 + m21) / (2 * s)
-    else:
-        w, x, y, z = (m10 - m01) / (2 * s), (m02 + m20) / (2 * s), (m12 + m21) / (2 * s), s / 2
-    if w < 0:
-        w, x, y, z = -w, -x, -y, -z
-    sin_half = math.sqrt(x * x + y * y + z * z)
-    if sin_half <= 1e-12:
-        return [2.0 * x, 2.0 * y, 2.0 * z]
-    scale = 2.0 * math.atan2(sin_half, w) / sin_half
-    return [x * scale, y * scale, z * scale]
-
-
-def rotation_vector(rotation: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation -> (..., 3) rotation vector (axis * angle, angle in [0, pi])."""
-    rotation = np.asarray(rotation, dtype=float)
-    if rotation.ndim == 2:
-        return np.array(_rotation_vector_single(rotation.tolist()))
-    # Via the quaternion (Shepperd's method: divide by the largest of 4 candidates).
-    m = rotation
-    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    candidates = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], axis=-1)
-    choice = np.argmax(candidates, axis=-1)
-    q = np.empty(m.shape[:-2] + (4,))  # (w, x, y, z)
-    s = np.sqrt(np.maximum(1.0 + 2.0 * np.take_along_axis(candidates, choice[..., None], -1)[..., 0] - trace, 1e-12))
-    qw = [s / 2, (m[..., 2, 1] - m[..., 1, 2]) / (2 * s), (m[..., 0, 2] - m[..., 2, 0]) / (2 * s),
-          (m[..., 1, 0] - m[..., 0, 1]) / (2 * s)]
-    qx = [(m[..., 2, 1] - m[..., 1, 2]) / (2 * s), s / 2, (m[..., 0, 1] + m[..., 1, 0]) / (2 * s),
-          (m[..., 0, 2] + m[..., 2, 0]) / (2 * s)]
-    qy = [(m[..., 0, 2] - m[..., 2, 0]) / (2 * s), (m[..., 0, 1] + m[..., 1, 0]) / (2 * s), s / 2,
-          (m[..., 1, 2] + m[..., 2, 1]) / (2 * s)]
-    qz = [(m[..., 1, 0] - m[..., 0, 1]) / (2 * s), (m[..., 0, 2] + m[..., 2, 0]) / (2 * s),
-          (m[..., 1, 2] + m[..., 2, 1]) / (2 * s), s / 2]
-    for k, rows in enumerate((qw, qx, qy, qz)):
-        q[..., k] = np.choose(choice, rows)
-    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)  # w >= 0: angle in [0, pi]
-    vec = q[..., 1:]
-    sin_half = _norm(vec)
-    angle = 2.0 * np.arctan2(sin_half, q[..., :1])
-    # angle / sin(angle/2) -> 2 as the angle -> 0
-    scale = np.where(sin_half > 1e-12, angle / np.maximum(sin_half, 1e-12), 2.0)
-    return vec * scale
-
-
-def orientation_error(current_6d: np.ndarray, target_6d: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector of R_target R_current^T (rotates current onto target)."""
-    r_cur, r_tgt = rotation_from_6d(current_6d), rotation_from_6d(target_6d)
-    return rotation_vector(r_tgt @ np.swapaxes(r_cur, -1, -2))
-
-
-def _tool_axis_error_single(six, target_axis) -> np.ndarray:
-    rotation = _rotation_from_6d_single(*six.tolist())
-    z0, z1, z2 = rotation[0][2], rotation[1][2], rotation[2][2]
-    t0, t1, t2 = (float(v) for v in target_axis)
-    a0, a1, a2 = z1 * t2 - z2 * t1, z2 * t0 - z0 * t2, z0 * t1 - z1 * t0
-    sin = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    angle = math.atan2(sin, z0 * t0 + z1 * t1 + z2 * t2)
-    if sin > 1e-9:
-        return np.array([a0 / sin * angle, a1 / sin * angle, a2 / sin * angle])
-    return np.array([rotation[0][0] * angle, rotation[1][0] * angle, rotation[2][0] * angle])
-
-
-def tool_axis_error(current_6d: np.ndarray, target_axis: np.ndarray = TOOL_AXIS_DOWN) -> np.ndarray:
-    """World-frame rotation vector of the smallest rotation taking the EE z axis to target_axis.
-
-    The yaw about the tool axis is left free (the observation holds no object orientation).
-    """
-    current_6d = np.asarray(current_6d, dtype=float)
-    if current_6d.ndim == 1:
-        return _tool_axis_error_single(current_6d, target_axis)
-    rotation = rotation_from_6d(current_6d)
-    z = rotation[..., :, 2]
-    target = np.broadcast_to(target_axis, z.shape)
-    axis = _cross(z, target)
-    sin = _norm(axis)
-    cos = np.sum(z * target, axis=-1, keepdims=True)
-    angle = np.arctan2(sin, cos)
-    # antiparallel (sin ~ 0, cos < 0): any axis perpendicular to z; take the EE x axis
-    unit = np.where(sin > 1e-9, axis / np.maximum(sin, 1e-9), rotation[..., :, 0])
-    return unit * angle
 
 
 @functools.lru_cache(maxsize=None)
@@ -409,8 +287,9 @@ class ScriptedPickAndPlaceMeta:
 
     def __call__(self, obs):
         f = _split(obs, self.task)
-        held = (f["touch"] > TOUCH_THRESHOLD) & (f["finger_angle"] >= self.finger_closed_angle)
-        lifted = held & (f["object_position"][..., 2:3] > self.object_rest_z + self.lifted_clearance)
+        closed = f["finger_angle"] >= self.finger_closed_angle  # held: touched with the fingers closed
+        lifted = closed & box_lifted(f["object_position"][..., 2:3], f["touch"] > TOUCH_THRESHOLD,
+                                     self.object_rest_z, self.lifted_clearance)
         xy = _norm(f["destination"][..., :2] - f["object_position"][..., :2])
         placing = (lifted | (xy < self.switch_xy)).astype(float)
         return np.concatenate([1.0 - placing, placing], -1)

@@ -8,6 +8,7 @@ import numpy as np
 
 from hpc_drake.robot import scene
 from hpc_drake.robot.grasp import GRASP_POINT_IN_EE
+from hpc_drake.rotations import random_rotation_near, rotation_angle  # noqa: F401  (the tasks' imports)
 from hpc_drake.tasks.features import Snapshot
 from hpc_drake.tasks.spec import TaskSpec
 
@@ -17,22 +18,6 @@ R_DOWN = np.diag([1.0, -1.0, -1.0])
 # the 3 cm at which placing holds it over the destination, so carrying it stays "lifted")
 LIFTED_CLEARANCE = 0.015  # m
 MAX_HELD_OFFSET = 0.04  # m: held_offset trusts a measured in-hand offset this far off nominal
-
-
-def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """The angle (rad) of the rotation between two rotation matrices."""
-    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
-    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
-
-
-def random_rotation_near(R: np.ndarray, max_angle: float, rng: np.random.Generator) -> np.ndarray:
-    """R tilted by a uniformly random axis and an angle uniform in [0, max_angle]."""
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    angle = rng.uniform(0.0, max_angle)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    tilt = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
-    return tilt @ R
 
 
 def sample_in_ball(center, radius_low: float, radius_high: float, rng, z_min: float) -> np.ndarray:
@@ -71,9 +56,15 @@ def held_offset(snap: Snapshot) -> np.ndarray:
     return nominal + deviation * min(1.0, MAX_HELD_OFFSET / norm) if norm > 0 else nominal
 
 
+def box_lifted(object_z, touching, rest_z: float = scene.BOX_REST_Z, clearance: float = LIFTED_CLEARANCE):
+    """THE lifted rule: the box touched and `clearance` above its resting height. Elementwise
+    on arrays (the scripted level-3 meta-policy's batches)."""
+    return touching & (object_z > rest_z + clearance)
+
+
 def is_lifted(object_position, touch) -> bool:
     """The box is in the hand and off the table (the pick of pick-and-place; its reach rule)."""
-    return bool(touch and object_position[2] > scene.BOX_REST_Z + LIFTED_CLEARANCE)
+    return bool(box_lifted(object_position[2], bool(touch)))
 
 
 def sample_box_xy(rng: np.random.Generator) -> np.ndarray:

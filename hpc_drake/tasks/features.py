@@ -11,22 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hpc_drake.rotations import rotation_from_6d, rotation_to_6d  # noqa: F401
 from hpc_drake.tasks.spec import FEATURE_SIZES, TaskSpec, feature_slices
-
-
-def rotation_to_6d(rotation: np.ndarray) -> np.ndarray:
-    """The first two columns of a rotation matrix, column after column (6 numbers)."""
-    rotation = np.asarray(rotation, dtype=float)
-    return np.concatenate([rotation[:, 0], rotation[:, 1]])
-
-
-def rotation_from_6d(six: np.ndarray) -> np.ndarray:
-    """Gram-Schmidt back to a rotation matrix (the inverse of rotation_to_6d)."""
-    six = np.asarray(six, dtype=float)
-    x = six[:3] / np.linalg.norm(six[:3])
-    y = six[3:] - x * np.dot(x, six[3:])
-    y /= np.linalg.norm(y)
-    return np.column_stack([x, y, np.cross(x, y)])
 
 
 @dataclass

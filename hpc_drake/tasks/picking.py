@@ -21,7 +21,7 @@ from hpc_drake.tasks.spec import get_task
 MAX_STEPS = 200
 START_RADIUS_LOW, START_RADIUS_HIGH = 0.45, 0.65  # m from the grasp pose
 MAX_TILT = 1.2  # rad
-PREGRASP_HEIGHT = 0.12  # m above the grasp pose: one of grasping's own starts
+PREGRASP_HEIGHT = 0.12  # m above the grasp pose: one of grasping's own starts (robot.grasp.APPROACH_HEIGHT says why not 0.10)
 DENSE_SCALE = 0.1  # grasping's dense terms at a smaller scale
 
 

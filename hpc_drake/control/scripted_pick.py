@@ -13,10 +13,10 @@ from pydrake.math import RotationMatrix
 
 from hpc_drake.control.action_to_target import GRIPPER_SCALE, POSITION_SCALE, ROTATION_SCALE
 from hpc_drake.robot import scene
-from hpc_drake.robot.grasp import GRASP_POINT_IN_EE
+from hpc_drake.robot.grasp import APPROACH_HEIGHT, GRASP_POINT_IN_EE
 from hpc_drake.robot.workcell import HOLD_FINGER_COMMAND
-
-PRE_GRASP_HEIGHT = 0.10  # m, grasp point above the box centre before descending
+from hpc_drake.rotations import rotation_error
+from hpc_drake.tasks.grasping import SUCCESS_LIFT
 LIFT_HEIGHT = 0.15  # m, box lift above its start
 CLOSE_SETTLE = 0.4  # s, after the finger command reaches HOLD_FINGER_COMMAND
 POSITION_TOLERANCE = 0.008  # m, a waypoint counts as reached
@@ -27,8 +27,7 @@ def pose_action(p, R, p_goal, R_goal) -> np.ndarray:
     """The 6-D pose action moving (p, R) towards (p_goal, R_goal) as fast as the limits allow."""
     a = np.empty(6)
     a[:3] = (np.asarray(p_goal) - p) / POSITION_SCALE
-    w = RotationMatrix(np.asarray(R_goal) @ R.T).ToAngleAxis()
-    a[3:] = w.angle() * w.axis() / ROTATION_SCALE
+    a[3:] = rotation_error(np.asarray(R_goal), R) / ROTATION_SCALE
     return np.clip(a, -1.0, 1.0)
 
 
@@ -49,7 +48,7 @@ class ScriptedPickPolicy:
         self.R_goal = (RotationMatrix.MakeZRotation(self.box_yaw) @ RotationMatrix.MakeXRotation(np.pi)).matrix()
         grasp_offset = self.R_goal @ GRASP_POINT_IN_EE  # ee -> grasp point, in world
         self.p_grasp = self.box_position - grasp_offset
-        self.p_pre = self.p_grasp + [0, 0, PRE_GRASP_HEIGHT]
+        self.p_pre = self.p_grasp + [0, 0, APPROACH_HEIGHT]
         self.p_lift = self.p_grasp + [0, 0, self.lift_height]
 
     def act(self, p, R, finger_command: float, dt: float) -> np.ndarray:
@@ -89,7 +88,7 @@ class ScriptedPickPolicy:
 
 @dataclass
 class PickResult:
-    lifted: bool  # box >= 7 cm above its start and touched, for the whole hold
+    lifted: bool  # box >= success_height above its start and touched, for the whole hold
     max_height: float  # m, highest box centre rise over its start
     hold_height_min: float  # m, lowest rise during the hold phase
     hold_duration: float  # s spent in the hold phase
@@ -100,7 +99,7 @@ class PickResult:
 
 
 def run_scripted_pick(simulator, diagram, station, box_xy=scene.BOX_DEFAULT_XY, box_yaw: float = 0.0,
-                      hold_time: float = 2.0, timeout: float = 15.0, success_height: float = 0.07,
+                      hold_time: float = 2.0, timeout: float = 15.0, success_height: float = SUCCESS_LIFT,
                       on_step=None) -> PickResult:
     """Reset the station (ready pose, fingers open, box at box_xy) and run the scripted pick.
 
