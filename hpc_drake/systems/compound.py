@@ -40,7 +40,7 @@ from hpc_drake.systems.blocks import (
     PrimitiveSystem,
     StateSiever,
 )
-from hpc_drake.systems.tree import CompoundSpec, GaussianLeaf, PolicyTree, TaskNode  # noqa: F401
+from hpc_drake.systems.tree import GaussianLeaf, TaskNode
 from hpc_drake.tasks.spec import action_indices, get_task
 
 
