@@ -214,6 +214,16 @@ def test_ray_stays_on_loopback_at_the_drivers_priority(tmp_path):
         ray.shutdown()
 
 
+def test_ray_workers_keep_a_niced_drivers_priority():
+    """Ray adds its worker niceness to what the worker inherits: a driver at nice n must get
+    workers at n, not n + 15 or 2n (the driver's niceness passed as Ray's value)."""
+    script = ("import os, ray; os.nice(3); from hpc_drake.experiments.sweep import init_ray; init_ray(None, 1); "
+              "print(os.nice(0), ray.get(ray.remote(lambda: os.nice(0)).remote())); ray.shutdown()")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=180)
+    driver, worker = map(int, out.stdout.split()[-2:])
+    assert worker == driver, out.stderr[-500:]
+
+
 def test_killed_sweep_skips_finished_trials_and_resumes_the_others(straight_sweep, tmp_path):
     sweep_path = _write(tmp_path, sweep=SWEEP.replace("seeds = [0, 1]", "seeds = [0, 1]"))
     out = tmp_path / "out"

@@ -36,10 +36,12 @@ from hpc_drake.rl.trainer import CHECKPOINT_NAME, RESUMABLE_CHANGES
 
 TRIAL_DONE = "trial.json"
 LOOPBACK_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
-# Ray sets its workers' niceness to 15 (absolute; a worker is background work beside a driver
-# that serves requests); a sweep's trials are the work itself, and at 15 anything else on the
-# machine at nice 0 (a test, an editor's indexer) takes nearly all of the CPU from them. The
-# driver's own niceness instead: the same priority as `hpc-drake train` would have.
+# Ray's raylet raises each worker's niceness by RAY_worker_niceness, 15 by default (a worker
+# is background work beside a driver that serves requests); a sweep's trials are the work
+# itself, and at +15 anything else on the machine (a test, an editor's indexer) takes nearly
+# all of the CPU from them. 0: the workers keep the niceness they inherit from the driver, the
+# priority `hpc-drake train` would have. (It is an increment: from a driver at nice 15, the
+# driver's niceness as the value put the workers at 19.)
 WORKER_NICENESS = "RAY_worker_niceness"
 
 
@@ -193,7 +195,7 @@ def init_ray(address: str | None, num_cpus: int):
         return ray.init(address=address, runtime_env={"env_vars": env_vars},
                         log_to_driver=False, logging_level="ERROR")
     keep_ray_on_loopback()
-    os.environ.setdefault(WORKER_NICENESS, str(os.nice(0)))  # read by the raylet this process starts
+    os.environ.setdefault(WORKER_NICENESS, "0")  # read by the raylet this process starts
     import ray
 
     return ray.init(address="local", num_cpus=num_cpus, include_dashboard=False,
