@@ -6,7 +6,7 @@ Runs the shipped policy of --task (picking or pick_and_place, meta mode, determi
 the first step the box is touched and 4 cm off the table, records the box centre in the ee
 frame minus the nominal grasp point (GRASP_POINT_IN_EE). Prints the 5th/50th/95th percentiles
 per axis (x along the finger pads, z deeper into the hand) and the share beyond placing's
-range. Session 4 (training/README.md): picking on seeds 400000-400099 and pick-and-place on
+range. Measured (tasks/placing.py, HELD_OFFSET_*): picking on seeds 400000-400099 and pick-and-place on
 400000-400059 gave x -1.3..+1.5 cm and z -1.6..+2.0 cm.
 """
 

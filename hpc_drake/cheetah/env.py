@@ -31,7 +31,7 @@ from pydrake.systems.primitives import MatrixGain
 from hpc_drake.cheetah import tasks
 from hpc_drake.cheetah.model import DEFAULT_TIME_STEP, JOINT_NAMES, add_half_cheetah
 from hpc_drake.composition import RULES
-from hpc_drake.humanoid.controller import build_composed_controller, composed_gaussian, set_step_noise
+from hpc_drake.humanoid.controller import build_composed_controller, advance_one_step, apply_step_action
 from hpc_drake.humanoid.model import DEFAULT_CONTACT_APPROXIMATION, drake_warnings_collected
 from hpc_drake.humanoid.primitives import resolve_primitives
 
@@ -149,27 +149,10 @@ class CheetahEnv(gym.Env):
     def step(self, action):
         action = self._validate_action(action)
         info = {}
-        if self.controller is None:
-            self._set_input("action", action)
-            applied = action
-        else:
-            self._set_input("controller_observation", self._obs)
-            self._set_input("weights", action)
-            if not self.deterministic:
-                set_step_noise(self.controller, self.context, self._noise_seed)
-            applied = np.array(self._action_port.Eval(self._controller_context))
-            info["weights"] = action / action.sum()
-            info["action"] = applied
-            info["action_mean"], info["action_std"] = composed_gaussian(self.controller, self.context)
+        applied = apply_step_action(self, action, info)
         self._steps += 1
         truncated = self._steps >= self.max_episode_steps
-        try:
-            self.simulator.AdvanceTo(self._next_tick())
-            state = self._plant_context.get_discrete_state_vector().value()
-            if not np.all(np.isfinite(state)):
-                raise RuntimeError("non-finite plant state")
-        except RuntimeError as error:  # a failed simulation ends the episode, never the caller
-            info["sim_error"] = str(error)
+        if not advance_one_step(self, info):
             return np.zeros(OBSERVATION_DIM), 0.0, False, True, info
         x = self._rootx()
         x_velocity = (x - self._x) / tasks.POLICY_PERIOD

@@ -97,3 +97,35 @@ def composed_gaussian(controller: Diagram, root_context) -> tuple[np.ndarray, np
     context = controller.GetMyContextFromRoot(root_context)
     return (controller.GetOutputPort("action_mean").Eval(context).copy(),
             controller.GetOutputPort("action_std").Eval(context).copy())
+
+
+def apply_step_action(env, action, info: dict) -> np.ndarray:
+    """Set one step's input on a locomotion env's Diagram (the HumanoidEnv / CheetahEnv
+    attributes): the action itself, or in meta mode the weights with this step's noise. Returns
+    the action the plant gets; meta mode records weights and the composed Gaussian in info."""
+    if env.controller is None:
+        env._set_input("action", action)
+        return action
+    env._set_input("controller_observation", env._obs)
+    env._set_input("weights", action)
+    if not env.deterministic:
+        set_step_noise(env.controller, env.context, env._noise_seed)
+    applied = np.array(env._action_port.Eval(env._controller_context))
+    info["weights"] = action / action.sum()
+    info["action"] = applied
+    info["action_mean"], info["action_std"] = composed_gaussian(env.controller, env.context)
+    return applied
+
+
+def advance_one_step(env, info: dict) -> bool:
+    """Simulate to the env's next policy tick; False (the error in info["sim_error"]) when the
+    simulation fails or leaves a non-finite state: it ends the episode, never the caller."""
+    try:
+        env.simulator.AdvanceTo(env._next_tick())
+        state = env._plant_context.get_discrete_state_vector().value()
+        if not np.all(np.isfinite(state)):
+            raise RuntimeError("non-finite plant state")
+    except RuntimeError as error:
+        info["sim_error"] = str(error)
+        return False
+    return True
