@@ -100,7 +100,7 @@ def composed_gaussian(controller: Diagram, root_context) -> tuple[np.ndarray, np
 
 
 def apply_step_action(env, action, info: dict) -> np.ndarray:
-    """Set one step's input on a locomotion env's Diagram (the HumanoidEnv / CheetahEnv
+    """Set one step's input on a locomotion env's Diagram (humanoid.env_base.LocomotionEnv's
     attributes): the action itself, or in meta mode the weights with this step's noise. Returns
     the action the plant gets; meta mode records weights and the composed Gaussian in info."""
     if env.controller is None:
