@@ -1,10 +1,11 @@
 """Gymnasium's half-cheetah (half_cheetah.xml, MuJoCo) as a Drake MultibodyPlant.
 
 `add_half_cheetah(builder)` parses the file with Drake's MJCF parser at run time and completes
-it with the humanoid's load-time fixes (hpc_drake.humanoid.model.finish_mjcf_plant): the
-file's motors (torque = gear x ctrl, ctrl in [-1, 1]), its joint springs (stiffness 60-240
-N m/rad on the six leg hinges; the parser ignores them), explicit point-contact properties on
-every geom, the floor plane as the ground half-space at z = 0, and MuJoCo's collision rule.
+it with the humanoid's load-time fixes (hpc_drake.humanoid.model: add_mjcf_plant, parse_mjcf,
+finish_mjcf_plant): the file's motors (torque = gear x ctrl, ctrl in [-1, 1]), its joint
+springs (stiffness 60-240 N m/rad on the six leg hinges; the parser ignores them), explicit
+point-contact properties on every geom, the floor plane as the ground half-space at z = 0, and
+MuJoCo's collision rule.
 What the half-cheetah needs beyond the humanoid's:
 
 - Mass. The file sets `<compiler settotalmass="14">`: MuJoCo computes each body's mass and
@@ -38,15 +39,14 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ContactModel, MultibodyPlant
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.primitives import Gain
 
 from hpc_drake.humanoid.mjcf import MJCF_DENSITY_DEFAULT, MjcfModel, gymnasium_xml_path, read_mjcf
-from hpc_drake.humanoid.model import (CONTACT_APPROXIMATIONS, DEFAULT_CONTACT_APPROXIMATION, contact_properties,
-                                      drake_warnings_collected, finish_mjcf_plant, remove_parsed_actuators)
+from hpc_drake.humanoid.model import (DEFAULT_CONTACT_APPROXIMATION, add_mjcf_plant, contact_properties,
+                                      finish_mjcf_plant, parse_mjcf, remove_parsed_actuators)
 
 XML_NAME = "half_cheetah.xml"
 MODEL_NAME = "cheetah"
@@ -110,25 +110,13 @@ def half_cheetah_text_with_total_mass(mjcf: MjcfModel) -> str:
 def add_half_cheetah(builder, time_step: float = DEFAULT_TIME_STEP,
                      contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> HalfCheetah:
     """Add the plant + SceneGraph with the half-cheetah and its ground to `builder` (finalized)."""
-    if contact_approximation not in CONTACT_APPROXIMATIONS:
-        raise ValueError(f"contact_approximation must be one of {sorted(CONTACT_APPROXIMATIONS)}, "
-                         f"got {contact_approximation!r}")
-    if not time_step > 0:
-        raise ValueError(f"time_step must be > 0 (a discrete plant), got {time_step!r}")
+    plant, scene_graph = add_mjcf_plant(builder, time_step, contact_approximation)
     mjcf = read_mjcf(gymnasium_xml_path(XML_NAME))
     if tuple(j.name for j in mjcf.joints) != JOINT_NAMES:
         raise ValueError(f"{mjcf.path}: expected the joints {JOINT_NAMES}, got {[j.name for j in mjcf.joints]}")
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    plant.set_name("plant")
-    scene_graph.set_name("scene_graph")
-    plant.set_discrete_contact_approximation(CONTACT_APPROXIMATIONS[contact_approximation])
-    plant.set_contact_model(ContactModel.kPoint)
-    with drake_warnings_collected() as warnings:
-        (model,) = Parser(plant).AddModelsFromString(half_cheetah_text_with_total_mass(mjcf), "xml")
-    if plant.GetModelInstanceName(model) != MODEL_NAME:
-        raise ValueError(f"{mjcf.path}: expected a model named {MODEL_NAME!r}, got {plant.GetModelInstanceName(model)!r}")
+    model, warnings = parse_mjcf(plant, mjcf, MODEL_NAME, text=half_cheetah_text_with_total_mass(mjcf))
     remove_parsed_actuators(plant, model, mjcf)
     gains, actuation = finish_mjcf_plant(builder, plant, scene_graph, model, mjcf, contact_properties(FRICTION))
     joints = [plant.GetJointByName(name, model) for name in JOINT_NAMES]
-    return HalfCheetah(plant, scene_graph, model, mjcf, gains, actuation, tuple(warnings),
+    return HalfCheetah(plant, scene_graph, model, mjcf, gains, actuation, warnings,
                        np.array([j.position_start() for j in joints]), np.array([j.velocity_start() for j in joints]))

@@ -176,27 +176,44 @@ def contact_properties(friction: float = FRICTION, stiffness: float = CONTACT_ST
 def add_humanoid(builder, time_step: float = DEFAULT_TIME_STEP,
                  contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> Humanoid:
     """Add the plant + SceneGraph with the humanoid and its ground to `builder` (finalized)."""
+    plant, scene_graph = add_mjcf_plant(builder, time_step, contact_approximation)
+    mjcf = read_humanoid_mjcf(humanoid_xml_path())
+    model, warnings = parse_mjcf(plant, mjcf, MODEL_NAME)
+    remove_parsed_actuators(plant, model, mjcf)  # they depend on the joints rebuilt next
+    _rebuild_multi_joint_bodies(plant, model, mjcf)
+    gains, actuation = finish_mjcf_plant(builder, plant, scene_graph, model, mjcf, contact_properties())
+    return Humanoid(plant, scene_graph, model, mjcf, gains, actuation, warnings)
+
+
+def add_mjcf_plant(builder, time_step: float, contact_approximation: str) -> tuple[MultibodyPlant, SceneGraph]:
+    """The empty plant + SceneGraph every Gymnasium MJCF model starts from (the humanoid's and
+    the half-cheetah's, hpc_drake.cheetah.model): discrete at `time_step`, point contact under
+    the SAP-family `contact_approximation` (one of CONTACT_APPROXIMATIONS; never TAMSI)."""
     if contact_approximation not in CONTACT_APPROXIMATIONS:
         raise ValueError(f"contact_approximation must be one of {sorted(CONTACT_APPROXIMATIONS)}, "
                          f"got {contact_approximation!r}")
     if not time_step > 0:
         raise ValueError(f"time_step must be > 0 (a discrete plant), got {time_step!r}")
-    path = humanoid_xml_path()
-    mjcf = read_humanoid_mjcf(path)
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
     plant.set_name("plant")
     scene_graph.set_name("scene_graph")
     plant.set_discrete_contact_approximation(CONTACT_APPROXIMATIONS[contact_approximation])
     plant.set_contact_model(ContactModel.kPoint)
-    with drake_warnings_collected() as warnings:
-        (model,) = Parser(plant).AddModels(str(path))
-    if plant.GetModelInstanceName(model) != MODEL_NAME:
-        raise ValueError(f"{path}: expected a model named {MODEL_NAME!r}, got {plant.GetModelInstanceName(model)!r}")
+    return plant, scene_graph
 
-    remove_parsed_actuators(plant, model, mjcf)  # they depend on the joints rebuilt next
-    _rebuild_multi_joint_bodies(plant, model, mjcf)
-    gains, actuation = finish_mjcf_plant(builder, plant, scene_graph, model, mjcf, contact_properties())
-    return Humanoid(plant, scene_graph, model, mjcf, gains, actuation, tuple(warnings))
+
+def parse_mjcf(plant, mjcf: HumanoidMjcf, model_name: str, text: str | None = None
+               ) -> tuple[ModelInstanceIndex, tuple[str, ...]]:
+    """Drake's MJCF parser on the file `mjcf` was read from (or on `text`, the file's text
+    edited: the half-cheetah's), which must define the one model `model_name`. Returns the
+    model instance and what the parser warned about (collected, not printed)."""
+    with drake_warnings_collected() as warnings:
+        parser = Parser(plant)
+        (model,) = parser.AddModels(str(mjcf.path)) if text is None else parser.AddModelsFromString(text, "xml")
+    if plant.GetModelInstanceName(model) != model_name:
+        raise ValueError(f"{mjcf.path}: expected a model named {model_name!r}, "
+                         f"got {plant.GetModelInstanceName(model)!r}")
+    return model, tuple(warnings)
 
 
 def finish_mjcf_plant(builder, plant, scene_graph, model, mjcf: HumanoidMjcf, contact: ProximityProperties):
