@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hpc_drake.humanoid.tasks import HumanoidTaskSpec as VelocityTaskSpec  # the same fields
+from hpc_drake.humanoid.tasks import velocity_task_spec  # the same lookup and target check
 
 WALK_TARGET_VELOCITY = 1.0  # m/s
 RUN_TARGET_VELOCITY = 4.0  # m/s
@@ -44,12 +45,7 @@ TASKS = tuple(TARGET_VELOCITIES)
 
 
 def task_spec(name: str, action_names, target_velocity: float | None = None) -> VelocityTaskSpec:
-    if name not in TARGET_VELOCITIES:
-        raise ValueError(f"unknown half-cheetah task {name!r}; known: {list(TASKS)}")
-    v = TARGET_VELOCITIES[name] if target_velocity is None else float(target_velocity)
-    if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"target_velocity must be a positive speed (m/s), got {target_velocity!r}")
-    return VelocityTaskSpec(name, v, tuple(action_names), CHILDREN[name])
+    return velocity_task_spec("half-cheetah", TARGET_VELOCITIES, CHILDREN, name, action_names, target_velocity)
 
 
 @dataclass(frozen=True)

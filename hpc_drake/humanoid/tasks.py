@@ -69,12 +69,19 @@ TASKS = tuple(TARGET_VELOCITIES)
 
 
 def task_spec(name: str, action_names, target_velocity: float | None = None) -> HumanoidTaskSpec:
-    if name not in TARGET_VELOCITIES:
-        raise ValueError(f"unknown humanoid task {name!r}; known: {list(TASKS)}")
-    v = TARGET_VELOCITIES[name] if target_velocity is None else float(target_velocity)
+    return velocity_task_spec("humanoid", TARGET_VELOCITIES, CHILDREN, name, action_names, target_velocity)
+
+
+def velocity_task_spec(model: str, targets: dict[str, float], children: dict[str, tuple[str, ...]], name: str,
+                       action_names, target_velocity: float | None = None) -> HumanoidTaskSpec:
+    """Task `name` of a model's table (`targets`: task -> target speed, `children`: task ->
+    its primitives), its target overridden by `target_velocity`; the half-cheetah's too."""
+    if name not in targets:
+        raise ValueError(f"unknown {model} task {name!r}; known: {list(targets)}")
+    v = targets[name] if target_velocity is None else float(target_velocity)
     if not (np.isfinite(v) and v > 0):
         raise ValueError(f"target_velocity must be a positive speed (m/s), got {target_velocity!r}")
-    return HumanoidTaskSpec(name, v, tuple(action_names), CHILDREN[name])
+    return HumanoidTaskSpec(name, v, tuple(action_names), children[name])
 
 
 def is_healthy(torso_z: float) -> bool:
