@@ -7,7 +7,8 @@ Per env: env steps per CPU second (process time; the machine is shared, so wall 
 printed too) and the simulated-time factor. flat: uniform random actions in [-1, 1]^6;
 jog-meta: CheetahJog-v0 in meta mode over the placeholder primitives, uniform random weights,
 sampled composed actions (what meta-SAC's warm-up runs). One env step = 50 ms simulated; the
-episodes never terminate, so resets come every 1000 steps (`--episode` shortens them).
+episodes never terminate, so resets come every 1000 steps (`--episode` shortens them). The
+env loop is humanoid_env_speed.py's (`measure`).
 
 `--sac`: also the CPU cost of one SAC gradient step at the configs' sizes (obs 17 or 2-D
 weights' meta obs 17, action 6, networks [256, 256], batch 256, one thread) and the training
@@ -19,43 +20,21 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
 from hpc_drake.cheetah.model import DEFAULT_TIME_STEP  # noqa: E402
 from hpc_drake.cheetah.tasks import MAX_EPISODE_STEPS, POLICY_PERIOD  # noqa: E402
+from humanoid_env_speed import measure, speed_envs  # noqa: E402  (the humanoid's loop)
 
-ENVS = {
-    "walk": ("hpc_drake/CheetahWalk-v0", {}),
-    "run": ("hpc_drake/CheetahRun-v0", {}),
-    "jog": ("hpc_drake/CheetahJog-v0", {}),
-    "jog-meta": ("hpc_drake/CheetahJog-v0", {"mode": "meta", "primitives": "placeholder"}),
-}
-
-
-def measure(env_id: str, kwargs: dict, steps: int, time_step: float, episode: int, seed: int = 0) -> dict:
-    env = gym.make(env_id, time_step=time_step, max_episode_steps=episode, **kwargs)
-    rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
-    env.step(env.action_space.sample())  # warm up
-    env.reset(seed=seed)
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    for _ in range(steps):
-        if kwargs.get("mode") == "meta":
-            action = rng.dirichlet(np.ones(env.action_space.shape[0]))
-        else:
-            action = rng.uniform(-1.0, 1.0, env.action_space.shape)
-        _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset()
-    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    return {"cpu_steps_per_s": steps / cpu, "wall_steps_per_s": steps / wall,
-            "realtime": steps * POLICY_PERIOD / cpu}
+ENVS = speed_envs("Cheetah")
 
 
 def gradient_step_cpu_s(obs_dim: int, act_dim: int, steps: int = 200) -> float:
@@ -96,7 +75,8 @@ def main() -> None:
     print(f"{'env':>10} {'steps/s (cpu)':>14} {'steps/s (wall)':>15} {'x real time':>11}")
     for name in args.envs.split(","):
         env_id, kwargs = ENVS[name]
-        r = measure(env_id, kwargs, args.steps, args.time_step, args.episode)
+        r = measure(env_id, kwargs, args.steps, args.time_step, policy_period=POLICY_PERIOD,
+                    max_episode_steps=args.episode)
         print(f"{name:>10} {r['cpu_steps_per_s']:14.0f} {r['wall_steps_per_s']:15.0f} {r['realtime']:11.1f}")
         rates[name] = r["cpu_steps_per_s"]
     if args.sac:

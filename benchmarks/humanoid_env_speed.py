@@ -8,6 +8,7 @@ printed too), the mean episode length (random actions fall in about 0.4 s), the 
 reset, and the simulated-time factor. flat: uniform random actions in [-1, 1]^17; jog-meta:
 HumanoidJog-v0 in meta mode over the placeholder primitives, uniform random weights,
 sampled composed actions (what meta-SAC's warm-up runs). One env step = 15 ms simulated.
+`measure` serves cheetah_env_speed.py too.
 """
 
 from __future__ import annotations
@@ -24,16 +25,26 @@ import numpy as np  # noqa: E402
 import hpc_drake  # noqa: E402,F401
 from hpc_drake.humanoid.tasks import POLICY_PERIOD  # noqa: E402
 
-ENVS = {
-    "walk": ("hpc_drake/HumanoidWalk-v0", {}),
-    "run": ("hpc_drake/HumanoidRun-v0", {}),
-    "jog": ("hpc_drake/HumanoidJog-v0", {}),
-    "jog-meta": ("hpc_drake/HumanoidJog-v0", {"mode": "meta", "primitives": "placeholder"}),
-}
 
 
-def measure(env_id: str, kwargs: dict, steps: int, time_step: float, seed: int = 0) -> dict:
-    env = gym.make(env_id, time_step=time_step, **kwargs)
+def speed_envs(family: str) -> dict[str, tuple[str, dict]]:
+    """name -> (env id, kwargs) of a locomotion family's envs ("Humanoid", "Cheetah")."""
+    return {
+        "walk": (f"hpc_drake/{family}Walk-v0", {}),
+        "run": (f"hpc_drake/{family}Run-v0", {}),
+        "jog": (f"hpc_drake/{family}Jog-v0", {}),
+        "jog-meta": (f"hpc_drake/{family}Jog-v0", {"mode": "meta", "primitives": "placeholder"}),
+    }
+
+
+ENVS = speed_envs("Humanoid")
+
+
+def measure(env_id: str, kwargs: dict, steps: int, time_step: float, seed: int = 0,
+            policy_period: float = POLICY_PERIOD, **make_kwargs) -> dict:
+    """Random actions (meta: Dirichlet weights) for `steps` env steps, resets included;
+    `make_kwargs` go to gym.make (cheetah_env_speed.py: max_episode_steps, its TimeLimit)."""
+    env = gym.make(env_id, time_step=time_step, **make_kwargs, **kwargs)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     env.step(env.action_space.sample())  # warm up
@@ -54,7 +65,7 @@ def measure(env_id: str, kwargs: dict, steps: int, time_step: float, seed: int =
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
     return {"cpu_steps_per_s": steps / cpu, "wall_steps_per_s": steps / wall,
             "episode_length": steps / max(episodes, 1), "reset_ms": 1e3 * resets_cpu / max(episodes, 1),
-            "realtime": steps * POLICY_PERIOD / cpu}
+            "realtime": steps * policy_period / cpu}
 
 
 def main() -> None:
