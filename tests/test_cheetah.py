@@ -8,15 +8,14 @@ collision bitmasks), and, where `mujoco` is installed, against MuJoCo's own Half
 
 from __future__ import annotations
 
-import warnings
-
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
+from locomotion_checks import (check_ablation_rule, check_env_unbounded, check_samples_reproducibly,
+                               train_meta_sac_smoke)
 from hpc_drake.cheetah import tasks
 from hpc_drake.cheetah.env import OBSERVATION_DIM, PLACEHOLDER_SEEDS, CheetahEnv
 from hpc_drake.cheetah.model import JOINT_NAMES, XML_NAME, add_half_cheetah
@@ -35,23 +34,6 @@ def cheetah():
     builder = DiagramBuilder()
     model = add_half_cheetah(builder)
     return model, builder.Build()
-
-
-@pytest.fixture(scope="module")
-def envs():
-    cache = {}
-
-    def get(env_id, **kwargs):
-        key = (env_id, tuple(sorted(kwargs.items())))
-        if key not in cache:
-            cache[key] = gym.make(env_id, **kwargs).unwrapped
-        return cache[key]
-
-    return get
-
-
-def _mujoco():
-    return pytest.importorskip("mujoco", reason="mujoco is not installed (only this comparison uses it)")
 
 
 def _placeholders():
@@ -119,8 +101,7 @@ def test_only_the_floor_collides_as_in_mujoco(cheetah):
     assert len(query.inspector().GetCollisionCandidates()) == 8
 
 
-def test_counts_and_mass_match_mujocos_model(cheetah):
-    _mujoco()
+def test_counts_and_mass_match_mujocos_model(cheetah, mujoco):
     model, _ = cheetah
     m = gym.make("HalfCheetah-v5").unwrapped.model
     assert m.body_mass.sum() == pytest.approx(model.mjcf.total_mass, rel=1e-9)
@@ -131,12 +112,11 @@ def test_counts_and_mass_match_mujocos_model(cheetah):
 
 
 @pytest.mark.parametrize("action", [np.zeros(6), np.array([0.5, -0.5, 0.3, -0.5, 0.5, -0.3])])
-def test_a_held_action_lands_and_rests_as_in_mujoco(action, envs):
+def test_a_held_action_lands_and_rests_as_in_mujoco(action, envs, mujoco):
     """The same reset (seed: HalfCheetah-v5's noise draws), 3 s of a held action: the torso
     falls from the file's 0.7 m onto its feet and rests. MuJoCo's soft contact and joint limits
     let it sink up to 3 cm lower (docs/humanoid.md: 4.3 cm at most while landing); neither moves
     forward by more than a few cm."""
-    _mujoco()
     mj_env = gym.make("HalfCheetah-v5").unwrapped
     env = envs(RUN)
     for seed in (0, 1):
@@ -157,15 +137,11 @@ def test_a_held_action_lands_and_rests_as_in_mujoco(action, envs):
 # ---- the envs --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("env_id", list(CHEETAH_ENV_IDS))
 def test_check_env_flat(env_id, envs):
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*infinity.*")  # unbounded, as HalfCheetah-v5's
-        check_env(envs(env_id), skip_render_check=True)
+    check_env_unbounded(envs(env_id))
 
 
 def test_check_env_meta_jog(envs):
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*infinity.*")
-        check_env(envs(JOG, mode="meta", primitives="placeholder"), skip_render_check=True)
+    check_env_unbounded(envs(JOG, mode="meta", primitives="placeholder"))
 
 
 def test_spaces_targets_and_observation(envs):
@@ -259,32 +235,12 @@ def test_meta_with_walk_weight_one_replays_the_flat_walk(envs):
 
 @pytest.mark.parametrize("rule", ["mcp", "binary"])
 def test_meta_mode_takes_the_ablation_rules(rule, envs):
-    env = envs(JOG, mode="meta", primitives="placeholder", deterministic=True, composition=rule)
-    obs, _ = env.reset(seed=2)
-    w = np.array([0.7, 0.3])
-    info = env.step(w)[4]
-    gaussians = [p(obs) for p in _placeholders()]
-    mean, std = compose([g[0] for g in gaussians], [g[1] for g in gaussians], w, ALL_DIMS, 6, rule=rule)
-    np.testing.assert_allclose(info["action_mean"], mean, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(info["action_std"], std, rtol=1e-10)
+    check_ablation_rule(envs(JOG, mode="meta", primitives="placeholder", deterministic=True, composition=rule),
+                        _placeholders(), rule)
 
 
 def test_meta_mode_samples_reproducibly(envs):
-    from hpc_drake.systems.blocks import _noise
-
-    env = envs(JOG, mode="meta", primitives="placeholder")
-    runs = []
-    for _ in range(2):
-        env.reset(seed=7)
-        actions = []
-        for k in range(4):
-            info = env.step(np.array([0.4, 0.6]))[4]
-            noise = _noise(env._noise_seed, k, 6)
-            np.testing.assert_allclose(info["action"], np.tanh(info["action_mean"] + info["action_std"] * noise),
-                                       rtol=1e-10, atol=1e-12)
-            actions.append(info["action"])
-        runs.append(actions)
-    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+    check_samples_reproducibly(envs(JOG, mode="meta", primitives="placeholder"), 4)
 
 
 @pytest.mark.parametrize("env_id, kwargs, match", [
@@ -332,18 +288,7 @@ def test_the_configs_load_and_fit_their_envs():
 
 def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):
     """A 150-step smoke run of the trainer's meta-SAC on the jog env in meta mode."""
-    from hpc_drake.checkpoints import load_policy
-    from hpc_drake.rl.config import config_from_dict
-    from hpc_drake.rl.trainer import Trainer
-
-    config = config_from_dict({
-        "env": {"id": JOG, "kwargs": {"mode": "meta", "primitives": "placeholder", "max_episode_steps": 50}},
-        "algo": {"name": "meta_sac", "hidden_sizes": [16, 16], "batch_size": 16, "warmup_steps": 50},
-        "train": {"total_steps": 150, "eval_every": 0, "eval_episodes": 1, "checkpoint_every": 0,
-                  "out_dir": str(tmp_path / "run"), "progress": False, "tensorboard": False},
-    }, name="cheetah_jog_smoke")
-    summary = Trainer(config).train()
-    assert summary["env_steps"] == 150 and summary["updates"] > 0
-    module, meta = load_policy(tmp_path / "run" / "last", kind="meta_policy")
+    kwargs = {"mode": "meta", "primitives": "placeholder", "max_episode_steps": 50}
+    module, meta = train_meta_sac_smoke(tmp_path, JOG, kwargs, 150, "cheetah_jog_smoke")
     assert meta["task"] == "cheetah_jog" and meta["action_names"] == ["cheetah_walk", "cheetah_run"]
     assert module.obs_dim == OBSERVATION_DIM

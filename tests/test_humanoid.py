@@ -8,16 +8,15 @@ depend on mujoco).
 
 from __future__ import annotations
 
-import warnings
-
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
+from locomotion_checks import (check_ablation_rule, check_env_unbounded, check_samples_reproducibly,
+                               train_meta_sac_smoke)
 from hpc_drake.checkpoints import CheckpointError
 from hpc_drake.composition import compose
 from hpc_drake.humanoid import tasks
@@ -37,23 +36,6 @@ def humanoid():
     model = add_humanoid(builder)
     diagram = builder.Build()
     return model, diagram
-
-
-@pytest.fixture(scope="module")
-def envs():
-    cache = {}
-
-    def get(env_id, **kwargs):
-        key = (env_id, tuple(sorted(kwargs.items())))
-        if key not in cache:
-            cache[key] = gym.make(env_id, **kwargs).unwrapped
-        return cache[key]
-
-    return get
-
-
-def _mujoco():
-    return pytest.importorskip("mujoco", reason="mujoco is not installed (only this comparison uses it)")
 
 
 # ---- the model against the file ----------------------------------------------------------------
@@ -138,9 +120,8 @@ def test_it_stays_on_the_ground_with_zero_torque(humanoid):
     assert 0.06 < torso[-1] < 0.1  # resting on the floor (the torso capsule's radius is 0.07)
 
 
-def test_standing_height_matches_mujocos_env():
+def test_standing_height_matches_mujocos_env(mujoco):
     """Torso height at reset and 0.3 s later with zero action (on its feet), against Humanoid-v5."""
-    _mujoco()
     mj_env = gym.make("Humanoid-v5").unwrapped
     env = gym.make(WALK).unwrapped
     for seed in (0, 1):
@@ -153,8 +134,7 @@ def test_standing_height_matches_mujocos_env():
         assert obs[0] == pytest.approx(mj_obs[0], abs=0.01)
 
 
-def test_counts_and_mass_match_mujocos_model(humanoid):
-    _mujoco()
+def test_counts_and_mass_match_mujocos_model(humanoid, mujoco):
     model, _ = humanoid
     m = gym.make("Humanoid-v5").unwrapped.model
     assert m.body_mass.sum() == pytest.approx(model.mjcf.total_mass, rel=1e-12)
@@ -165,15 +145,11 @@ def test_counts_and_mass_match_mujocos_model(humanoid):
 # ---- the envs --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("env_id", list(HUMANOID_ENV_IDS))
 def test_check_env_flat(env_id, envs):
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*infinity.*")  # unbounded, as Humanoid-v5's
-        check_env(envs(env_id), skip_render_check=True)
+    check_env_unbounded(envs(env_id))
 
 
 def test_check_env_meta_jog(envs):
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*infinity.*")
-        check_env(envs(JOG, mode="meta", primitives="placeholder"), skip_render_check=True)
+    check_env_unbounded(envs(JOG, mode="meta", primitives="placeholder"))
 
 
 def test_spaces_targets_and_observation_layout(envs):
@@ -248,34 +224,14 @@ def test_meta_mode_composes_the_primitives_with_equation_2(envs):
 
 @pytest.mark.parametrize("rule", ["mcp", "binary"])
 def test_meta_mode_takes_the_ablation_rules(rule, envs):
-    env = envs(JOG, mode="meta", primitives="placeholder", deterministic=True, composition=rule)
-    obs, _ = env.reset(seed=2)
-    w = np.array([0.7, 0.3])
-    info = env.step(w)[4]
-    gaussians = [PlaceholderGaussian(1)(obs), PlaceholderGaussian(2)(obs)]
-    mean, std = compose([g[0] for g in gaussians], [g[1] for g in gaussians], w, [list(range(17))] * 2, 17, rule=rule)
-    np.testing.assert_allclose(info["action_mean"], mean, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(info["action_std"], std, rtol=1e-10)
+    check_ablation_rule(envs(JOG, mode="meta", primitives="placeholder", deterministic=True, composition=rule),
+                        [PlaceholderGaussian(1), PlaceholderGaussian(2)], rule)
 
 
 def test_meta_mode_samples_once_per_step_reproducibly(envs):
     """The sampled action is tanh(mean + std x the squash's draw for this step), from the
     step's first plant step on, and the same seed gives the same episode."""
-    from hpc_drake.systems.blocks import _noise
-
-    env = envs(JOG, mode="meta", primitives="placeholder")
-    runs = []
-    for _ in range(2):
-        env.reset(seed=7)
-        actions = []
-        for k in range(5):
-            info = env.step(np.array([0.4, 0.6]))[4]
-            noise = _noise(env._noise_seed, k, 17)
-            np.testing.assert_allclose(info["action"], np.tanh(info["action_mean"] + info["action_std"] * noise),
-                                       rtol=1e-10, atol=1e-12)
-            actions.append(info["action"])
-        runs.append(actions)
-    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+    check_samples_reproducibly(envs(JOG, mode="meta", primitives="placeholder"), 5)
 
 
 def test_errors_name_the_problem():
@@ -291,18 +247,7 @@ def test_errors_name_the_problem():
 
 def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):
     """A 200-step smoke run of the trainer's meta-SAC on the jog env in meta mode."""
-    from hpc_drake.checkpoints import load_policy
-    from hpc_drake.rl.config import config_from_dict
-    from hpc_drake.rl.trainer import Trainer
-
-    config = config_from_dict({
-        "env": {"id": JOG, "kwargs": {"mode": "meta", "primitives": "placeholder"}},
-        "algo": {"name": "meta_sac", "hidden_sizes": [16, 16], "batch_size": 16, "warmup_steps": 50},
-        "train": {"total_steps": 200, "eval_every": 0, "eval_episodes": 1, "checkpoint_every": 0,
-                  "out_dir": str(tmp_path / "run"), "progress": False, "tensorboard": False},
-    }, name="humanoid_jog_smoke")
-    summary = Trainer(config).train()
-    assert summary["env_steps"] == 200 and summary["updates"] > 0
-    module, meta = load_policy(tmp_path / "run" / "last", kind="meta_policy")
+    kwargs = {"mode": "meta", "primitives": "placeholder"}
+    module, meta = train_meta_sac_smoke(tmp_path, JOG, kwargs, 200, "humanoid_jog_smoke")
     assert meta["task"] == "humanoid_jog" and meta["action_names"] == ["humanoid_walk", "humanoid_run"]
     assert module.obs_dim == OBSERVATION_DIM

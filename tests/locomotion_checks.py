@@ -1,0 +1,70 @@
+"""Checks the humanoid's and the half-cheetah's env tests share (tests/test_humanoid.py,
+tests/test_cheetah.py): both envs are hpc_drake.humanoid.env_base.LocomotionEnv's, with a
+jog of two primitives in meta mode."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from gymnasium.utils.env_checker import check_env
+
+from hpc_drake.composition import compose
+
+
+def check_env_unbounded(env) -> None:
+    """Gymnasium's env checker, without its warning about the unbounded observation space
+    (unbounded as Humanoid-v5's and HalfCheetah-v5's)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")
+        check_env(env, skip_render_check=True)
+
+
+def check_ablation_rule(env, placeholders, rule: str) -> None:
+    """One meta step at weights (0.7, 0.3) of a deterministic jog env under `rule`: its
+    composed Gaussian is composition.compose's over the placeholder primitives."""
+    obs, _ = env.reset(seed=2)
+    w = np.array([0.7, 0.3])
+    info = env.step(w)[4]
+    gaussians = [p(obs) for p in placeholders]
+    n = env.task_spec.action_dim
+    mean, std = compose([g[0] for g in gaussians], [g[1] for g in gaussians], w, [list(range(n))] * 2, n, rule=rule)
+    np.testing.assert_allclose(info["action_mean"], mean, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(info["action_std"], std, rtol=1e-10)
+
+
+def check_samples_reproducibly(env, steps: int) -> None:
+    """A sampling jog env's action is tanh(mean + std x the squash's draw for this step), from
+    the step's first plant step on, and the same seed gives the same episode."""
+    from hpc_drake.systems.blocks import _noise
+
+    runs = []
+    for _ in range(2):
+        env.reset(seed=7)
+        actions = []
+        for k in range(steps):
+            info = env.step(np.array([0.4, 0.6]))[4]
+            noise = _noise(env._noise_seed, k, env.task_spec.action_dim)
+            np.testing.assert_allclose(info["action"], np.tanh(info["action_mean"] + info["action_std"] * noise),
+                                       rtol=1e-10, atol=1e-12)
+            actions.append(info["action"])
+        runs.append(actions)
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def train_meta_sac_smoke(out_dir, env_id: str, env_kwargs: dict, total_steps: int, name: str):
+    """A `total_steps` smoke run of the trainer's meta-SAC on `env_id` (meta mode in
+    env_kwargs) into out_dir/run; returns the exported meta-policy (module, metadata)."""
+    from hpc_drake.checkpoints import load_policy
+    from hpc_drake.rl.config import config_from_dict
+    from hpc_drake.rl.trainer import Trainer
+
+    config = config_from_dict({
+        "env": {"id": env_id, "kwargs": env_kwargs},
+        "algo": {"name": "meta_sac", "hidden_sizes": [16, 16], "batch_size": 16, "warmup_steps": 50},
+        "train": {"total_steps": total_steps, "eval_every": 0, "eval_episodes": 1, "checkpoint_every": 0,
+                  "out_dir": str(out_dir / "run"), "progress": False, "tensorboard": False},
+    }, name=name)
+    summary = Trainer(config).train()
+    assert summary["env_steps"] == total_steps and summary["updates"] > 0
+    return load_policy(out_dir / "run" / "last", kind="meta_policy")
