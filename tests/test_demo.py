@@ -11,25 +11,16 @@ import pytest
 import torch
 
 from hpc_drake import checkpoints, demo
-from hpc_drake.checkpoints import CheckpointError, save_policy
+from hpc_drake.checkpoints import CheckpointError
 from hpc_drake.hierarchy import GaussianLeaf, policy_tree
-from hpc_drake.rl.networks import GaussianActor, WeightActor
 from hpc_drake.systems import ScriptedGrasping, ScriptedPickAndPlaceMeta, ScriptedPickingMeta, build_compound_controller
 from hpc_drake.systems.compound import neutral_observation
-from hpc_drake.tasks.spec import get_task
+from policy_checkpoints import save_random_policy
 
 
 def _save(root, task, seed=0):
     """A small random checkpoint for `task` (primitive or meta-policy) under root/task."""
-    torch.manual_seed(seed)
-    spec = get_task(task)
-    if spec.is_compound:
-        module, kind, names = WeightActor(spec.observation_dim, len(spec.children), (8,)), "meta_policy", spec.children
-    else:
-        module, kind, names = GaussianActor(spec.observation_dim, spec.action_dim, (8,)), "primitive", spec.action_names
-    save_policy(root / task, module, kind=kind, task=task, feature_names=spec.features, action_names=names,
-                hidden_sizes=(8,), training_steps=123, seed=seed, evaluation={"success_rate": 0.5})
-    return module
+    return save_random_policy(root, task, seed, training_steps=123, evaluation={"success_rate": 0.5})
 
 
 def test_auto_uses_the_checkpoints_that_exist_and_scripted_policies_elsewhere(tmp_path):

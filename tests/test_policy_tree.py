@@ -12,31 +12,19 @@ import torch
 
 import hpc_drake  # noqa: F401
 from hpc_drake import checkpoints, hierarchy
-from hpc_drake.checkpoints import save_policy
 from hpc_drake.hierarchy import CompoundSpec, GaussianLeaf, TaskNode, policy_tree, tree_from_sources
 from hpc_drake.rl.inference import NumpyGaussianPolicy, NumpyWeightsPolicy
-from hpc_drake.rl.networks import GaussianActor, WeightActor
+from hpc_drake.rl.networks import GaussianActor
 from hpc_drake.systems import ScriptedGrasping, ScriptedReaching, build_compound_controller
 from hpc_drake.tasks.spec import get_task
-
-
-def _save(root, task, seed=0):
-    torch.manual_seed(seed)
-    spec = get_task(task)
-    if spec.is_compound:
-        module, kind, names = WeightActor(spec.observation_dim, len(spec.children), (8,)), "meta_policy", spec.children
-    else:
-        module, kind, names = GaussianActor(spec.observation_dim, spec.action_dim, (8,)), "primitive", spec.action_names
-    save_policy(root / task, module, kind=kind, task=task, feature_names=spec.features, action_names=names,
-                hidden_sizes=(8,), training_steps=7, seed=seed)
-    return module
+from policy_checkpoints import save_random_policy
 
 
 @pytest.fixture
 def checkpoint_root(tmp_path, monkeypatch):
     """Random checkpoints for every task of pick_and_place, as the shipped ones."""
     for task in ("reaching", "grasping", "releasing", "picking", "placing", "pick_and_place"):
-        _save(tmp_path, task, seed=len(task))
+        save_random_policy(tmp_path, task, seed=len(task))
     monkeypatch.setattr(checkpoints, "DEFAULT_CHECKPOINT_ROOT", tmp_path)
     return tmp_path
 
@@ -86,7 +74,7 @@ def test_a_checkpoint_is_loaded_once_and_again_when_rewritten(checkpoint_root, m
     reaching = first.nodes()["reaching"]
     assert isinstance(reaching.policy, NumpyGaussianPolicy) and isinstance(first.meta_policy, NumpyWeightsPolicy)
     assert second.nodes()["reaching"].policy is reaching.policy
-    _save(checkpoint_root, "reaching", seed=99)  # written again: another policy
+    save_random_policy(checkpoint_root, "reaching", seed=99)  # written again: another policy
     third = policy_tree("pick_and_place", "shipped")
     assert len(loads) == 7 and third.nodes()["reaching"].policy is not reaching.policy
     obs = _observations("reaching", 1)[0]
