@@ -16,6 +16,7 @@ ENV_IDS = {
     "hpc_drake/Placing-v0": "placing",
     "hpc_drake/PickAndPlace-v0": "pick_and_place",
     "hpc_drake/PickAndPlaceLevel1-v0": "pick_and_place_level1",
+    "hpc_drake/PickingYawed-v0": "picking_yawed",  # picking with the box yawed +-45 deg (tasks.picking_yawed)
 }
 TASK_ENV_IDS = {task: env_id for env_id, task in ENV_IDS.items()}
 

@@ -34,6 +34,7 @@ class TaskFeatures(LeafSystem):
         # [quaternion (4), position in world (3)], its velocities [angular (3), linear (3)])
         indices = np.arange(plant.num_positions())
         self._box_q = plant.GetPositionsFromArray(workcell.box, indices)[4:].astype(int)
+        self._box_quaternion = plant.GetPositionsFromArray(workcell.box, indices)[:4].astype(int)
         self._destination_q = plant.GetPositionsFromArray(workcell.destination_instance, indices)[4:].astype(int)
         self._finger_q = plant.GetPositionsFromArray(workcell.hand, indices).astype(int)
         self._box_v = (plant.num_positions()
@@ -78,7 +79,8 @@ class TaskFeatures(LeafSystem):
             ee_position=ee_p, ee_rotation=ee_R, finger_angle=float(x[self._finger_q].mean()),
             object_position=x[self._box_q], object_velocity=x[self._box_v],
             destination=x[self._destination_q],
-            reach_target_position=fixed_p, reach_target_rotation=fixed_R)
+            reach_target_position=fixed_p, reach_target_rotation=fixed_R,
+            object_quaternion=x[self._box_quaternion])
         reach_p, reach_R = self._task.reach_target(snap, fixed_p, fixed_R)
         snap.reach_target_position = np.asarray(reach_p, float)
         snap.reach_target_rotation = np.asarray(reach_R, float)

@@ -50,7 +50,9 @@ class HpcTaskEnv(gym.Env):
 
     Action space, flat mode: Box(-1, 1, (6 or 7,)), the skill's own action. Meta mode:
     Box(0, 1, (P,)), weights over the task's P primitives (its spec's children, in order),
-    normalised to sum 1 inside; all zeros mean no preference, the uniform weights. Every
+    and with a policy tree whose top node has an auxiliary primitive (a meta-policy checkpoint
+    of hpc_drake.rl.composed_sac, docs/policy_tree.md) Box(0, 1, (P + 1,)), the auxiliary's
+    weight last (`weight_names`); normalised to sum 1 inside; all zeros mean no preference, the uniform weights. Every
     action inside the space is valid, and one outside it is clipped to it. `info` carries
     `is_success`, and in meta mode what the controller applied at the step's policy tick:
     `weights` (normalised), `action_mean`, `action_std` and each compound child's weights.
@@ -108,8 +110,8 @@ class HpcTaskEnv(gym.Env):
         self.observation_space = gym.spaces.Box(np.array(low), np.array(high), (obs_dim,), np.float64)
         if mode == "flat":
             self.action_space = gym.spaces.Box(-1.0, 1.0, (self.spec_task.action_dim,), np.float32)
-        else:
-            self.action_space = gym.spaces.Box(0.0, 1.0, (len(self.spec_task.children),), np.float32)
+        else:  # the tree's weights: its children's, and the auxiliary's last when it has one
+            self.action_space = gym.spaces.Box(0.0, 1.0, (self.num_weights,), np.float32)
         self._steps = 0
 
     # ---- construction ---------------------------------------------------------------------------
@@ -123,7 +125,7 @@ class HpcTaskEnv(gym.Env):
         builder.Connect(plant.get_contact_results_output_port(),
                         features.GetInputPort("contact_results"))
         builder.ExportOutput(features.GetOutputPort("observation"), "observation")
-        self.controller = None
+        self.controller, self.num_weights, self.weight_names = None, None, None
         if self.mode == "flat":
             builder.ExportInput(st.action_input, "action")
         else:
@@ -132,6 +134,7 @@ class HpcTaskEnv(gym.Env):
 
             # the env's action is the top weights; the tree's own top meta-policy is left out
             tree = tree_from_sources(self.spec_task.name, primitives, "input", self.composition)
+            self.num_weights, self.weight_names = tree.num_weights, tree.weight_names
             controller = build_compound_controller(
                 tree, deterministic=self.deterministic,
                 policy_period=None)  # our features change only at policy ticks when read
@@ -186,7 +189,7 @@ class HpcTaskEnv(gym.Env):
             raise RuntimeError(f"{self.spec_task.name}: no reachable start pose in {MAX_RESET_TRIES} samples")
         self.context.SetTimeStateAndParametersFrom(self._default_context)
         self.station.reset(self.context, arm_q=q, finger_angle=start.finger_angle,
-                           box_pose=None if start.box_held else (start.box_position, 0.0),
+                           box_pose=None if start.box_held else (start.box_position, start.box_yaw),
                            box_held=start.box_held, held_offset=start.held_offset,
                            destination=start.destination)
         self.features.set_reach_target(self._features_context, start.reach_target_position,

@@ -320,6 +320,8 @@ SCRIPTED_META_POLICIES = {
     "placing": ScriptedPlacingMeta,
     "pick_and_place": ScriptedPickAndPlaceMeta,
     "pick_and_place_level1": ScriptedPickAndPlaceLevel1Meta,
+    # picking's distance switch; the box's yaw is not among what it reads
+    "picking_yawed": lambda: ScriptedPickingMeta(task="picking_yawed"),
 }
 
 

@@ -1,4 +1,4 @@
-"""Tasks: the hierarchy spec, features (Appendix B), and the six tasks' reset, reward, success."""
+"""Tasks: the hierarchy spec, features (Appendix B), and the tasks' reset, reward, success."""
 
 from hpc_drake.tasks.spec import (  # noqa: F401
     ACTION_NAMES,
@@ -16,12 +16,13 @@ def make_task(name: str, **kwargs):
     from hpc_drake.tasks.grasping import GraspingTask
     from hpc_drake.tasks.pick_and_place import PickAndPlaceLevel1Task, PickAndPlaceTask
     from hpc_drake.tasks.picking import PickingTask
+    from hpc_drake.tasks.picking_yawed import PickingYawedTask
     from hpc_drake.tasks.placing import PlacingTask
     from hpc_drake.tasks.reaching import ReachingTask
     from hpc_drake.tasks.releasing import ReleasingTask
 
     classes = {"reaching": ReachingTask, "grasping": GraspingTask, "releasing": ReleasingTask,
                "picking": PickingTask, "placing": PlacingTask, "pick_and_place": PickAndPlaceTask,
-               "pick_and_place_level1": PickAndPlaceLevel1Task}
+               "pick_and_place_level1": PickAndPlaceLevel1Task, "picking_yawed": PickingYawedTask}
     get_task(name)  # a clear error for an unknown name
     return classes[name](**kwargs)

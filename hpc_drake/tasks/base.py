@@ -90,6 +90,7 @@ class EpisodeStart:
     finger_angle: float = 0.0
     reach_target_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     reach_target_rotation: np.ndarray = field(default_factory=lambda: R_DOWN.copy())
+    box_yaw: float = 0.0  # rad about world z (ignored when box_held); every task but picking_yawed: 0
 
 
 @dataclass

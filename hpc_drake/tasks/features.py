@@ -7,7 +7,7 @@ controllers read) and for the Gymnasium env, so the policy and the env never dis
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,8 @@ class Snapshot:
     destination: np.ndarray
     reach_target_position: np.ndarray
     reach_target_rotation: np.ndarray
+    # the box's orientation, a unit quaternion [w, x, y, z] (the free body's state)
+    object_quaternion: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
 
     def feature(self, name: str) -> np.ndarray:
         if name not in _FEATURE_VALUES:
@@ -46,7 +48,31 @@ _FEATURE_VALUES = {
     "object_position": lambda s: s.object_position,
     "destination": lambda s: s.destination,
     "reach_target_position": lambda s: s.reach_target_position,
+    "object_yaw_in_hand": lambda s: _quarter_turn(box_yaw_in_hand(s)),
 }
+
+
+def box_yaw(quaternion) -> float:
+    """The yaw (rotation about world z, rad) of an orientation given as [w, x, y, z]."""
+    w, x, y, z = np.asarray(quaternion, dtype=float)
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def hand_yaw(ee_rotation) -> float:
+    """The yaw of the hand: the direction of its x axis on the table (0 pointing down as R_DOWN)."""
+    return float(np.arctan2(ee_rotation[1, 0], ee_rotation[0, 0]))
+
+
+def box_yaw_in_hand(snap) -> float:
+    """The box's yaw minus the hand's, wrapped to [-pi/4, pi/4): the square box looks the same
+    every quarter turn, so this is how far the hand is turned from the nearest face-aligned grasp."""
+    delta = box_yaw(snap.object_quaternion) - hand_yaw(snap.ee_rotation)
+    return float((delta + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+
+
+def _quarter_turn(delta: float) -> np.ndarray:
+    """(cos 4d, sin 4d): continuous across the wrap at +-pi/4 (4d turns once around)."""
+    return np.array([np.cos(4.0 * delta), np.sin(4.0 * delta)])
 
 
 @functools.lru_cache(maxsize=None)

@@ -20,6 +20,9 @@ FEATURE_SIZES: dict[str, int] = {
     "destination": 3,  # p_d
     "reach_target_position": 3,  # p_r
     "reach_target_orientation": 6,  # q_r
+    # not in Appendix B: the box's yaw relative to the hand's, d, as (cos 4d, sin 4d): continuous,
+    # and the same for the four yaws of the square box that look alike (tasks.picking_yawed)
+    "object_yaw_in_hand": 2,
 }
 
 # Feature name -> (low, high) for the observation space: orientations are unit columns,
@@ -34,6 +37,7 @@ FEATURE_BOUNDS: dict[str, tuple[float, float]] = {
     "destination": (-POSITION_BOUND, POSITION_BOUND),
     "reach_target_position": (-POSITION_BOUND, POSITION_BOUND),
     "reach_target_orientation": (-1.0, 1.0),
+    "object_yaw_in_hand": (-1.0, 1.0),
 }
 
 ACTION_NAMES: tuple[str, ...] = ("dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper")
@@ -98,6 +102,11 @@ TASKS: dict[str, TaskSpec] = {
         # meta-policy over all three (no picking/placing level in between)
         TaskSpec("pick_and_place_level1", 2, _COMMON + ("destination",) + _TARGET, ACTION_NAMES,
                  ("reaching", "grasping", "releasing")),
+        # picking a yawed box with a face-aligned grasp (tasks.picking_yawed): a variant its level-1
+        # skills were not trained for; its one extra feature, object_yaw_in_hand, is for the
+        # meta-policy and an auxiliary primitive (the children's sievers leave it out)
+        TaskSpec("picking_yawed", 2, _COMMON + ("object_yaw_in_hand",) + _TARGET, ACTION_NAMES,
+                 ("reaching", "grasping")),
     )
 }
 
