@@ -6,6 +6,14 @@ One directory per policy:
                      hidden_sizes, training_steps, seed, evaluation, package_version, created, extra
                      [, architecture: what a network that is more than (obs_dim, out_dim, hidden_sizes)
                      needs to be built again; a composenet's trunks and composition size]
+                     [, auxiliary: a meta-policy's trainable auxiliary primitive (rl/composed_sac.py):
+                     its file, feature_names, action_names, obs_dim, out_dim, hidden_sizes]
+    DIR/policy.auxiliary.pt   that auxiliary's state_dict (a GaussianActor over the compound
+                     task's features and actions); only with an auxiliary
+A meta-policy with an auxiliary weighs its primitives and then the auxiliary: its action_names
+end with "auxiliary". Its policy.json has format_version 2 (a package that reads only 1 then
+says so, instead of running P + 1 weights over P primitives); every other checkpoint is
+written with format_version 1 as before, and both are read.
 Writes are atomic: the files are written into a temporary directory next to DIR, which is then
 renamed to DIR (an existing DIR is moved aside first and removed only once the new one is in
 place). For a meta_policy, action_names are the names of the primitives it weighs.
@@ -29,10 +37,15 @@ from hpc_drake.baselines.composenet import ComposeNetActor
 from hpc_drake.rl.networks import GaussianActor, WeightActor
 from hpc_drake.tasks.spec import FEATURE_SIZES
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 1  # what every checkpoint without an auxiliary is written with
+AUXILIARY_FORMAT_VERSION = 2  # a meta-policy with an auxiliary primitive
+READ_FORMAT_VERSIONS = (FORMAT_VERSION, AUXILIARY_FORMAT_VERSION)
+AUXILIARY_NAME = "auxiliary"  # the last action name of a meta-policy with an auxiliary
+AUXILIARY_FILE = "policy.auxiliary.pt"
 KINDS = {"primitive": GaussianActor, "meta_policy": WeightActor, "composenet": ComposeNetActor}
 # the kinds whose module gives (mean, log_std) of a tanh-squashed Gaussian over the task's actions
-GAUSSIAN_KINDS = ("primitive", "composenet")
+# ("composed": rl/composed_sac.py's actor, which is exported as a meta_policy, not in KINDS)
+GAUSSIAN_KINDS = ("primitive", "composenet", "composed")
 WEIGHTS_FILE, METADATA_FILE = "policy.pt", "policy.json"
 DEFAULT_CHECKPOINT_ROOT = pathlib.Path(__file__).resolve().parent.parent / "training" / "checkpoints"
 _REQUIRED = {
@@ -62,8 +75,12 @@ def _out_dim(module) -> int:
 
 
 def save_policy(directory, module, *, kind, task, feature_names, action_names, hidden_sizes,
-                training_steps, seed, evaluation=None, extra=None) -> pathlib.Path:
-    """Write `module` and its metadata to `directory` atomically; returns the directory."""
+                training_steps, seed, evaluation=None, extra=None, auxiliary=None,
+                auxiliary_action_names=None) -> pathlib.Path:
+    """Write `module` and its metadata to `directory` atomically; returns the directory.
+    auxiliary: a meta-policy's auxiliary primitive (a GaussianActor over `feature_names`, with
+    `auxiliary_action_names`, the compound task's actions); then action_names end with
+    "auxiliary" (module doc)."""
     directory = pathlib.Path(directory)
     if kind not in KINDS:
         raise CheckpointError(f"kind must be one of {list(KINDS)}, got {kind!r}")
@@ -80,8 +97,11 @@ def save_policy(directory, module, *, kind, task, feature_names, action_names, h
         raise CheckpointError(f"hidden_sizes {hidden_sizes} differ from the module's {list(module.hidden)}")
     if evaluation is not None and not isinstance(evaluation, dict):
         raise CheckpointError(f"evaluation must be a dict or None, got {type(evaluation).__name__}")
+    aux_metadata = None
+    if auxiliary is not None:
+        aux_metadata = _auxiliary_metadata(auxiliary, kind, feature_names, action_names, auxiliary_action_names)
     metadata = {
-        "format_version": FORMAT_VERSION,
+        "format_version": FORMAT_VERSION if auxiliary is None else AUXILIARY_FORMAT_VERSION,
         "kind": kind,
         "task": str(task),
         "feature_names": feature_names,
@@ -98,6 +118,8 @@ def save_policy(directory, module, *, kind, task, feature_names, action_names, h
     }
     if hasattr(module, "architecture"):
         metadata["architecture"] = module.architecture()
+    if aux_metadata is not None:
+        metadata["auxiliary"] = aux_metadata
     try:
         text = json.dumps(metadata, indent=2, sort_keys=False, allow_nan=False)
     except (TypeError, ValueError) as error:
@@ -108,6 +130,8 @@ def save_policy(directory, module, *, kind, task, feature_names, action_names, h
         os.chmod(tmp, 0o755)  # mkdtemp makes it private; checkpoints are shared artefacts
         state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
         torch.save(state, tmp / WEIGHTS_FILE)
+        if auxiliary is not None:
+            torch.save({k: v.detach().cpu().clone() for k, v in auxiliary.state_dict().items()}, tmp / AUXILIARY_FILE)
         (tmp / METADATA_FILE).write_text(text + "\n")
         _fsync_dir_files(tmp)
         _replace_dir(tmp, directory)
@@ -115,6 +139,25 @@ def save_policy(directory, module, *, kind, task, feature_names, action_names, h
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return directory
+
+
+def _auxiliary_metadata(auxiliary, kind, feature_names, action_names, auxiliary_action_names) -> dict:
+    if kind != "meta_policy":
+        raise CheckpointError(f"only a meta_policy checkpoint carries an auxiliary primitive, not a {kind}")
+    if not isinstance(auxiliary, GaussianActor):
+        raise CheckpointError(f"the auxiliary is a GaussianActor, got {type(auxiliary).__name__}")
+    if not action_names or action_names[-1] != AUXILIARY_NAME or action_names.count(AUXILIARY_NAME) != 1:
+        raise CheckpointError(f"with an auxiliary, the meta-policy's action_names end with {AUXILIARY_NAME!r} "
+                              f"(once), got {action_names}")
+    names = list(auxiliary_action_names or [])
+    if len(names) != auxiliary.act_dim:
+        raise CheckpointError(f"the auxiliary has {auxiliary.act_dim} action dims but auxiliary_action_names "
+                              f"{names} are {len(names)}")
+    if auxiliary.obs_dim != _obs_dim(feature_names):
+        raise CheckpointError(f"the auxiliary's obs_dim is {auxiliary.obs_dim} but feature_names add up to "
+                              f"{_obs_dim(feature_names)}")
+    return {"file": AUXILIARY_FILE, "feature_names": list(feature_names), "action_names": names,
+            "obs_dim": auxiliary.obs_dim, "out_dim": auxiliary.act_dim, "hidden_sizes": list(auxiliary.hidden)}
 
 
 def _fsync_dir_files(path: pathlib.Path) -> None:
@@ -151,10 +194,16 @@ def _read_metadata(directory: pathlib.Path) -> dict:
         raise CheckpointError(f"{path}: corrupt JSON ({error})") from None
     if not isinstance(metadata, dict):
         raise CheckpointError(f"{path}: expected a JSON object, got {type(metadata).__name__}")
-    if metadata.get("format_version") != FORMAT_VERSION:
+    if metadata.get("format_version") not in READ_FORMAT_VERSIONS:
         raise CheckpointError(
-            f"{path}: field 'format_version' is {metadata.get('format_version')!r}; this package reads {FORMAT_VERSION}"
+            f"{path}: field 'format_version' is {metadata.get('format_version')!r}; this package reads "
+            f"{' and '.join(map(str, READ_FORMAT_VERSIONS))}"
         )
+    has_auxiliary = "auxiliary" in metadata
+    if has_auxiliary != (metadata["format_version"] == AUXILIARY_FORMAT_VERSION):
+        raise CheckpointError(f"{path}: format_version {metadata['format_version']} "
+                              f"{'without' if not has_auxiliary else 'with'} an 'auxiliary' field (version "
+                              f"{AUXILIARY_FORMAT_VERSION} is a meta-policy with an auxiliary, and only it)")
     for field, kind in _REQUIRED.items():
         if field not in metadata:
             raise CheckpointError(f"{path}: field {field!r} is missing")
@@ -216,6 +265,46 @@ def load_policy(directory, *, kind=None, task=None, feature_names=None, action_n
         ) from None
     module.eval()
     return module, metadata
+
+
+def load_auxiliary(directory, metadata: dict | None = None):
+    """The auxiliary primitive of the meta-policy checkpointed in `directory` (a GaussianActor
+    in eval mode), or None when it has none. `metadata`: its policy.json, already read."""
+    directory = pathlib.Path(directory)
+    metadata = _read_metadata(directory) if metadata is None else metadata
+    aux = metadata.get("auxiliary")
+    if aux is None:
+        return None
+    json_path = directory / METADATA_FILE
+    if not isinstance(aux, dict):
+        raise CheckpointError(f"{json_path}: field 'auxiliary' must be an object, got {aux!r}")
+    for field, kind in (("file", str), ("feature_names", list), ("action_names", list), ("obs_dim", int),
+                        ("out_dim", int), ("hidden_sizes", list)):
+        if not isinstance(aux.get(field), kind) or isinstance(aux.get(field), bool):
+            raise CheckpointError(f"{json_path}: field 'auxiliary.{field}' should be a {kind.__name__}, "
+                                  f"got {aux.get(field)!r}")
+    if metadata["kind"] != "meta_policy" or metadata["action_names"][-1:] != [AUXILIARY_NAME]:
+        raise CheckpointError(f"{json_path}: an auxiliary belongs to a meta_policy whose action_names end with "
+                              f"{AUXILIARY_NAME!r}")
+    if aux["feature_names"] != metadata["feature_names"] or aux["obs_dim"] != _obs_dim(aux["feature_names"]):
+        raise CheckpointError(f"{json_path}: field 'auxiliary.feature_names' must be the meta-policy's "
+                              f"{metadata['feature_names']}, adding up to obs_dim")
+    if len(aux["action_names"]) != aux["out_dim"]:
+        raise CheckpointError(f"{json_path}: field 'auxiliary.out_dim' is {aux['out_dim']} but there are "
+                              f"{len(aux['action_names'])} auxiliary action_names")
+    path = directory / aux["file"]
+    if pathlib.Path(aux["file"]).name != aux["file"] or not path.is_file():
+        raise CheckpointError(f"checkpoint file {path} (the auxiliary's) does not exist")
+    module = GaussianActor(aux["obs_dim"], aux["out_dim"], tuple(aux["hidden_sizes"]))
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        module.load_state_dict(state, strict=True)
+    except Exception as error:
+        first = str(error).strip().splitlines()[:3]
+        raise CheckpointError(f"{path}: the auxiliary's weights do not load or do not fit field 'auxiliary' of "
+                              f"{json_path}: {' '.join(first)}") from None
+    module.eval()
+    return module
 
 
 def _build_module(metadata: dict, json_path: pathlib.Path):

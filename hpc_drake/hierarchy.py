@@ -28,6 +28,10 @@ envs (meta mode, where the top's meta_policy is the env's action, "input"). A so
   another module giving (mean, log_std) / weights), or a numpy callable obs -> (mean, std) /
   obs -> weights;
 - meta_policy="input": no meta-policy; the controller has a `weights` input instead.
+A meta-policy checkpoint that carries an auxiliary primitive (hpc_drake.rl.composed_sac)
+gives its node that auxiliary (TaskNode.auxiliary) in every form that loads it; with
+meta_policy="input" there is none, unless a tree that has one is given (its
+with_weights_input() keeps it: the `weights` input then has P + 1 entries).
 `primitives` is one source for every child or a dict child -> source. A compound child's
 value may also be a dict (its primitives; its meta-policy shipped), a CompoundSpec
 (primitives, meta_policy, composition), "scripted", None, or a meta-policy source (its
@@ -44,12 +48,22 @@ import os
 from collections import OrderedDict
 from pathlib import Path
 
-from hpc_drake.checkpoints import METADATA_FILE, WEIGHTS_FILE, CheckpointError, default_checkpoint_dir, load_policy
+from hpc_drake.checkpoints import (
+    AUXILIARY_FILE,
+    AUXILIARY_NAME,
+    METADATA_FILE,
+    WEIGHTS_FILE,
+    CheckpointError,
+    default_checkpoint_dir,
+    load_auxiliary,
+    load_policy,
+)
 from hpc_drake.composition import RULES
 from hpc_drake.systems.blocks import GAUSSIAN, WEIGHTS, policy_callable
 from hpc_drake.systems.scripted import scripted_meta_policy, scripted_primitive
 from hpc_drake.systems.tree import (  # noqa: F401  (the tree's types, for users of this module)
     CALLABLE,
+    AuxiliaryLeaf,
     SCRIPTED,
     WEIGHTS_INPUT,
     CompoundSpec,
@@ -67,7 +81,19 @@ _LOADED: OrderedDict = OrderedDict()
 def load_checkpoint_policy(directory, task: str):
     """-> (numpy callable, metadata) of `task`'s checkpoint in `directory` (a primitive for a
     level-1 task, a meta-policy for a compound one), checked against the task's feature and
-    action names. Loaded once while the checkpoint's files are unchanged."""
+    action names. Loaded once while the checkpoint's files are unchanged. A meta-policy with
+    an auxiliary primitive weighs the children and then "auxiliary"; its auxiliary:
+    load_checkpoint_auxiliary."""
+    return _load(directory, task)[:2]
+
+
+def load_checkpoint_auxiliary(directory, task: str):
+    """-> the numpy callable obs -> (mean, std) of the auxiliary primitive that `task`'s
+    meta-policy checkpoint in `directory` carries, or None (cached with load_checkpoint_policy)."""
+    return _load(directory, task)[2]
+
+
+def _load(directory, task: str):
     spec = get_task(task)
     directory = Path(directory).resolve()
     key = (str(directory), task, _files_state(directory))
@@ -76,10 +102,21 @@ def load_checkpoint_policy(directory, task: str):
         return _LOADED[key]
     compound = spec.is_compound
     module, metadata = load_policy(directory, kind="meta_policy" if compound else "primitive", task=task,
-                                   feature_names=spec.features,
-                                   action_names=spec.children if compound else spec.action_names)
-    kind, out_dim = (WEIGHTS, len(spec.children)) if compound else (GAUSSIAN, spec.action_dim)
-    _LOADED[key] = (policy_callable(module, kind, spec.observation_dim, out_dim), metadata)
+                                   feature_names=spec.features, action_names=None if compound else spec.action_names)
+    auxiliary = None
+    if compound:
+        names = list(spec.children) + ([AUXILIARY_NAME] if "auxiliary" in metadata else [])
+        if metadata["action_names"] != names:
+            raise CheckpointError(f"{directory / METADATA_FILE}: field 'action_names' is {metadata['action_names']!r}, "
+                                  f"expected {names!r}")
+        aux_module = load_auxiliary(directory, metadata)
+        if aux_module is not None:
+            if metadata["auxiliary"]["action_names"] != list(spec.action_names):
+                raise CheckpointError(f"{directory / METADATA_FILE}: field 'auxiliary.action_names' is "
+                                      f"{metadata['auxiliary']['action_names']!r}, expected {list(spec.action_names)!r}")
+            auxiliary = policy_callable(aux_module, GAUSSIAN, spec.observation_dim, spec.action_dim)
+    kind, out_dim = (WEIGHTS, len(metadata["action_names"])) if compound else (GAUSSIAN, spec.action_dim)
+    _LOADED[key] = (policy_callable(module, kind, spec.observation_dim, out_dim), metadata, auxiliary)
     while len(_LOADED) > _CACHE_SIZE:
         _LOADED.popitem(last=False)
     return _LOADED[key]
@@ -87,10 +124,12 @@ def load_checkpoint_policy(directory, task: str):
 
 def _files_state(directory: Path) -> tuple:
     state = []
-    for name in (METADATA_FILE, WEIGHTS_FILE):
+    for name in (METADATA_FILE, WEIGHTS_FILE, AUXILIARY_FILE):
         try:
             stat = (directory / name).stat()
         except OSError:
+            if name == AUXILIARY_FILE:  # there only with an auxiliary
+                continue
             return ()  # missing: load_policy names it
         state.append((stat.st_mtime_ns, stat.st_size, stat.st_ino))
     return tuple(state)
@@ -123,6 +162,7 @@ def policy_tree(task: str = "pick_and_place", mode: str = "auto", composition: s
         spec = get_task(name)
         directory = locate(name)
         present = (directory / METADATA_FILE).is_file()
+        auxiliary = None
         if mode == "scripted" or (mode == "auto" and not present):
             policy, source, detail = _scripted(spec), SCRIPTED, ""
         elif not present:
@@ -131,9 +171,10 @@ def policy_tree(task: str = "pick_and_place", mode: str = "auto", composition: s
         else:
             policy, metadata = load_checkpoint_policy(directory, name)
             source, detail = str(directory), _detail(metadata)
+            auxiliary = _auxiliary(directory, name, source, detail)
         if spec.is_compound:
             built[name] = TaskNode(name, tuple(build(child) for child in spec.children), policy, composition,
-                                   source, detail)
+                                   source, detail, auxiliary)
         else:
             built[name] = GaussianLeaf(name, policy, source, detail)
         return built[name]
@@ -158,10 +199,13 @@ def tree_from_sources(task: str, primitives=None, meta_policy=None, composition:
             raise ValueError(f"{task!r} is a level-1 skill: it has no meta-policy (got meta_policy={meta_policy!r})")
         return _leaf(task, primitives.get(task) if isinstance(primitives, dict) else primitives)
     sources = _child_sources(spec, primitives)
+    auxiliary = None
     if _is(meta_policy, WEIGHTS_INPUT):
         meta, source, detail = None, WEIGHTS_INPUT, ""
     else:  # before the children, so a missing top checkpoint is the first error
         meta, source, detail = _meta(task, meta_policy, scripted_default=_is(primitives, SCRIPTED))
+        if source not in (SCRIPTED, CALLABLE):  # a checkpoint: the auxiliary it may carry
+            auxiliary = _auxiliary(source, task, source, detail)
     children = []
     for child in spec.children:
         if isinstance(sources[child], (TaskNode, GaussianLeaf)):
@@ -171,7 +215,15 @@ def tree_from_sources(task: str, primitives=None, meta_policy=None, composition:
             children.append(tree_from_sources(child, cs.primitives, cs.meta_policy, cs.composition))
         else:
             children.append(_leaf(child, sources[child]))
-    return TaskNode(task, tuple(children), meta, composition, source, detail)
+    return TaskNode(task, tuple(children), meta, composition, source, detail, auxiliary)
+
+
+def _auxiliary(directory, task: str, source: str, detail: str):
+    """The AuxiliaryLeaf of the meta-policy checkpointed in `directory`, or None."""
+    if not get_task(task).is_compound:
+        return None
+    policy = load_checkpoint_auxiliary(directory, task)
+    return None if policy is None else AuxiliaryLeaf(task, policy, source, detail)
 
 
 def _given_tree(task: str, tree: PolicyTree, meta_policy) -> PolicyTree:

@@ -27,7 +27,7 @@ from hpc_drake.systems.scripted import (  # noqa: F401
     scripted_meta_policy,
     scripted_primitive,
 )
-from hpc_drake.systems.tree import CompoundSpec, GaussianLeaf, PolicyTree, TaskNode  # noqa: F401
+from hpc_drake.systems.tree import AuxiliaryLeaf, CompoundSpec, GaussianLeaf, PolicyTree, TaskNode  # noqa: F401
 
 __all__ = [
     "POLICY_PERIOD", "ActionSquash", "GaussianComposer", "MetaPolicySystem", "PolicyStepLatch",

@@ -21,9 +21,18 @@ The policies come from a policy tree (hpc_drake.systems.tree), resolved once: pa
 (hpc_drake.hierarchy.policy_tree, tree_from_sources), or a task name with `primitives=` /
 `meta_policy=` in any of the forms hpc_drake.hierarchy documents, which are resolved into one.
 A node without a meta-policy gives the Diagram an input port `weights`.
+
+A node with an auxiliary primitive (TaskNode.auxiliary, trained by hpc_drake.rl.composed_sac)
+gets one more PrimitiveSystem, `<T>_auxiliary`, on the node's whole observation (no siever:
+it reads the compound task's own features) and over all of T's action dims; the composer
+has one more input, `auxiliary_gaussian`, and the weights (meta-policy output or `weights`
+input) one more entry, last. The composition is the same compose() code: the auxiliary is
+one more primitive to it.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -40,7 +49,7 @@ from hpc_drake.systems.blocks import (
     PrimitiveSystem,
     StateSiever,
 )
-from hpc_drake.systems.tree import GaussianLeaf, TaskNode
+from hpc_drake.systems.tree import AUXILIARY, GaussianLeaf, TaskNode
 from hpc_drake.tasks.spec import action_indices, get_task
 
 
@@ -86,7 +95,8 @@ def _build(tree, deterministic, policy_period, seed, name, squash) -> Diagram:
     builder = DiagramBuilder()
     wiring = _Wiring(builder)
     weights_input = isinstance(tree, TaskNode) and tree.weights_input
-    obs_port, weights_port = _observation_entry(builder, spec, policy_period, weights_input)
+    obs_port, weights_port = _observation_entry(builder, spec, policy_period, weights_input,
+                                                tree.num_weights if weights_input else 0)
     if isinstance(tree, TaskNode):
         mean, std, gaussian, weights, child_weights = _add_compound(wiring, spec, obs_port, weights_port, tree)
     else:
@@ -121,7 +131,7 @@ def neutral_observation(task: str) -> np.ndarray:
     return obs
 
 
-def _observation_entry(builder, spec, policy_period, weights_input):
+def _observation_entry(builder, spec, policy_period, weights_input, num_weights: int = 0):
     """-> (observation source, weights source or None) for the inner systems: the latches'
     output ports, or without a latch the names of the diagram inputs (exported on first use).
     """
@@ -132,7 +142,7 @@ def _observation_entry(builder, spec, policy_period, weights_input):
     builder.ExportInput(latch.GetInputPort("observation"), "observation")
     weights = None
     if weights_input:
-        num = len(spec.children)
+        num = num_weights
         w_latch = builder.AddNamedSystem(f"{spec.name}_weights_latch",
                                          PolicyStepLatch(num, policy_period, "weights", np.full(num, 1.0 / num)))
         builder.ExportInput(w_latch.GetInputPort("weights"), "weights")
@@ -178,9 +188,12 @@ def _add_compound(wiring, spec, obs_port, weights_port, node: TaskNode):
         else:
             children[child.task] = PrimitiveSystem(child.policy, child_spec.observation_dim, child_spec.action_dim,
                                                    f"{child.task}_primitive")
+    indices = [action_indices(child, spec.name) for child in spec.children]
+    if node.auxiliary is not None:  # one more primitive, over every action dim, last
+        indices.append(list(range(spec.action_dim)))
     composer = builder.AddSystem(GaussianComposer(
-        [action_indices(child, spec.name) for child in spec.children], spec.action_dim, node.composition,
-        primitive_names=spec.children, name=f"{spec.name}_composer", packed_inputs=True))
+        indices, spec.action_dim, node.composition,
+        primitive_names=node.weight_names, name=f"{spec.name}_composer", packed_inputs=True))
     child_weights = {}
     for child in spec.children:
         siever = builder.AddNamedSystem(f"{child}_siever", StateSiever(spec.features, get_task(child).features))
@@ -196,14 +209,20 @@ def _add_compound(wiring, spec, obs_port, weights_port, node: TaskNode):
                     child_weights[f"{child}_weights"] = port
                 elif port.get_name().endswith("_weights"):
                     child_weights[f"{child}_{port.get_name()}"] = port
+    if node.auxiliary is not None:
+        auxiliary = builder.AddSystem(PrimitiveSystem(node.auxiliary.policy, spec.observation_dim, spec.action_dim,
+                                                      f"{spec.name}_{AUXILIARY}"))
+        wiring.connect(obs_port, auxiliary.GetInputPort("observation"))
+        builder.Connect(auxiliary.GetOutputPort("gaussian"), composer.GetInputPort(f"{AUXILIARY}_gaussian"))
+    num = node.num_weights
     if node.weights_input:  # check and normalise the given weights
-        weights_in = builder.AddSystem(MetaPolicySystem(_identity, len(spec.children), len(spec.children),
+        weights_in = builder.AddSystem(MetaPolicySystem(_identity, num, num,
                                                         f"{spec.name}_weights_input", input_name="weights"))
         wiring.connect(weights_port, weights_in.GetInputPort("weights"))
         builder.Connect(weights_in.GetOutputPort("weights"), composer.GetInputPort("weights"))
         weights_out = weights_in.GetOutputPort("weights")
     else:
-        meta_system = builder.AddSystem(MetaPolicySystem(node.meta_policy, spec.observation_dim, len(spec.children),
+        meta_system = builder.AddSystem(MetaPolicySystem(node.meta_policy, spec.observation_dim, num,
                                                          f"{spec.name}_meta_policy"))
         wiring.connect(obs_port, meta_system.GetInputPort("observation"))
         builder.Connect(meta_system.GetOutputPort("weights"), composer.GetInputPort("weights"))
@@ -217,8 +236,35 @@ def _identity(weights):
 
 
 def controller_diagrams() -> dict:
-    """name -> zero-argument builder of a scripted controller Diagram, for diagram rendering."""
-    return {
+    """name -> zero-argument builder of a scripted controller Diagram, for diagram rendering;
+    `picking_yawed_auxiliary_controller` is the wiring of a compound with an auxiliary primitive."""
+    diagrams = {
         f"{task}_controller": (lambda task=task: build_compound_controller(task, primitives="scripted"))
         for task in ("picking", "placing", "pick_and_place", "pick_and_place_level1")
     }
+    diagrams["picking_yawed_auxiliary_controller"] = _auxiliary_controller
+    return diagrams
+
+
+def _auxiliary_controller() -> Diagram:
+    """picking_yawed's controller with an auxiliary primitive, for its drawing: the scripted
+    reaching and grasping, the scripted switch's weights with 0.1 of them moved to an untrained
+    auxiliary (mean 0, std 1). A trained one comes from a composed_sac checkpoint
+    (hpc_drake.hierarchy.policy_tree / tree_from_sources); the wiring is the same."""
+    from hpc_drake.hierarchy import tree_from_sources
+    from hpc_drake.systems.tree import AuxiliaryLeaf
+
+    task = "picking_yawed"
+    base = tree_from_sources(task, "scripted")
+    switch = base.meta_policy
+    dim = get_task(task).action_dim
+
+    def weights(obs):
+        return np.concatenate([0.9 * switch(obs), [0.1]])
+
+    def untrained(obs):
+        return np.zeros(dim), np.ones(dim)
+
+    tree = replace(base, meta_policy=weights, source="callable",
+                   auxiliary=AuxiliaryLeaf(task, untrained))
+    return build_compound_controller(tree)

@@ -7,7 +7,13 @@ policies, the `primitives=` forms): hpc_drake.hierarchy, docs/policy_tree.md.
 
     TaskNode("picking", meta_policy=<obs -> weights> or None (the controller's `weights`
              input), composition="hpc", children=(GaussianLeaf("reaching", <obs -> (mean, std)>),
-                                                   GaussianLeaf("grasping", ...)))
+                                                   GaussianLeaf("grasping", ...)),
+             auxiliary=None or AuxiliaryLeaf("picking", <obs -> (mean, std)>))
+
+A node's optional auxiliary is one more Gaussian primitive beside its fixed children, trained
+with the node's meta-policy (hpc_drake.rl.composed_sac): it reads the node's own features and
+proposes a Gaussian over all of the node's action dims, and the meta-policy's weights then
+have one more entry, the auxiliary's, last (children in spec order, then "auxiliary").
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from hpc_drake.tasks.spec import get_task
 GaussianPolicy = Callable[[np.ndarray], tuple]  # obs -> pre-tanh (mean, std), numpy float64
 WeightsPolicy = Callable[[np.ndarray], np.ndarray]  # obs -> non-negative weights over the children
 SCRIPTED, CALLABLE, WEIGHTS_INPUT = "scripted", "callable", "input"  # sources that are not a checkpoint
+AUXILIARY = "auxiliary"  # the auxiliary primitive's name: its weight's name, its system's suffix
 
 
 # eq=False: nodes compare and hash by identity (a policy object need not be hashable), so the
@@ -64,12 +71,41 @@ class GaussianLeaf:
 
 
 @dataclass(frozen=True, eq=False)
+class AuxiliaryLeaf:
+    """A compound task's trainable auxiliary primitive (hpc_drake.rl.composed_sac), once trained:
+    `policy` maps the compound task's own features (spec order, no siever) to a pre-tanh
+    Gaussian over all of its actions. source: "callable" or the meta-policy's checkpoint
+    directory, which holds it (hpc_drake.checkpoints)."""
+
+    task: str  # the compound task it belongs to
+    policy: GaussianPolicy
+    source: str = CALLABLE
+    detail: str = ""
+
+    def __post_init__(self):
+        if not get_task(self.task).is_compound:
+            raise ValueError(f"AuxiliaryLeaf: {self.task!r} is a level-1 skill; an auxiliary belongs to a compound task")
+        if not callable(self.policy):
+            raise ValueError(f"AuxiliaryLeaf {self.task!r}: policy must be a callable obs -> (mean, std), "
+                             f"got {type(self.policy).__name__}")
+
+    @property
+    def features(self) -> tuple[str, ...]:
+        return get_task(self.task).features
+
+    @property
+    def actions(self) -> tuple[str, ...]:
+        return get_task(self.task).action_names
+
+
+@dataclass(frozen=True, eq=False)
 class TaskNode:
     """A compound task: `meta_policy` weighs `children` (the task spec's, in its order), whose
     Gaussians are composed by `composition` ("hpc", the paper's eq. (2); "mcp"; "binary").
     meta_policy None: the weights come from outside, the controller's `weights` input (only
     the outermost node may have it). source: "scripted", "callable", "input" or the
-    checkpoint directory of the meta-policy."""
+    checkpoint directory of the meta-policy. auxiliary: an AuxiliaryLeaf or None; with one,
+    the weights (the meta-policy's output, or the `weights` input) have one more entry, last."""
 
     task: str
     children: tuple
@@ -77,6 +113,7 @@ class TaskNode:
     composition: str = "hpc"
     source: str = WEIGHTS_INPUT
     detail: str = ""
+    auxiliary: AuxiliaryLeaf | None = None
 
     def __post_init__(self):
         spec = get_task(self.task)
@@ -92,6 +129,10 @@ class TaskNode:
         if self.meta_policy is not None and not callable(self.meta_policy):
             raise ValueError(f"TaskNode {self.task!r}: meta_policy must be a callable obs -> weights or None, "
                              f"got {type(self.meta_policy).__name__}")
+        if self.auxiliary is not None and (not isinstance(self.auxiliary, AuxiliaryLeaf)
+                                           or self.auxiliary.task != self.task):
+            raise ValueError(f"TaskNode {self.task!r}: auxiliary must be an AuxiliaryLeaf of {self.task!r} or None, "
+                             f"got {self.auxiliary!r}")
         for child in self.children:
             if isinstance(child, TaskNode) and child.meta_policy is None:
                 raise ValueError(f"TaskNode {self.task!r}: a weights input is only for the outermost controller, "
@@ -104,6 +145,15 @@ class TaskNode:
     @property
     def weights_input(self) -> bool:
         return self.meta_policy is None
+
+    @property
+    def weight_names(self) -> tuple[str, ...]:
+        """What the weights weigh, in order: the children, then "auxiliary" if there is one."""
+        return get_task(self.task).children + ((AUXILIARY,) if self.auxiliary is not None else ())
+
+    @property
+    def num_weights(self) -> int:
+        return len(self.weight_names)
 
     def weights(self, obs) -> np.ndarray:
         """The meta-policy's weights on `obs` (the task's features), normalised to sum 1: e.g.
@@ -147,20 +197,32 @@ def _label(node) -> str:
 
 
 def _describe(tree) -> str:
-    """A Markdown table: task, level, policy kind, source (the demo's policy table)."""
+    """A Markdown table: task, level, policy kind, source (the demo's policy table); an
+    auxiliary is a row "<task>/auxiliary" after the other rows."""
     rows = ["| task | level | policy | source |", "|---|---|---|---|"]
     for node in tree.nodes().values():
         kind = "meta-policy" if isinstance(node, TaskNode) else "primitive"
         rows.append(f"| {node.task} | {get_task(node.task).level} | {kind} | {_label(node)} |")
+    for aux in _auxiliaries(tree):
+        rows.append(f"| {aux.task}/{AUXILIARY} | 1 | auxiliary primitive | {_label(aux)} |")
     return "\n".join(rows)
 
 
+def _auxiliaries(tree) -> list:
+    return [node.auxiliary for node in tree.nodes().values()
+            if isinstance(node, TaskNode) and node.auxiliary is not None]
+
+
 def _as_dict(tree) -> dict:
-    """JSON-ready: task -> {level, kind, source, detail}."""
-    return {node.task: {"level": get_task(node.task).level,
-                        "kind": "meta_policy" if isinstance(node, TaskNode) else "primitive",
-                        "source": str(node.source), "detail": node.detail}
-            for node in tree.nodes().values()}
+    """JSON-ready: task -> {level, kind, source, detail} (an auxiliary: "<task>/auxiliary")."""
+    table = {node.task: {"level": get_task(node.task).level,
+                         "kind": "meta_policy" if isinstance(node, TaskNode) else "primitive",
+                         "source": str(node.source), "detail": node.detail}
+             for node in tree.nodes().values()}
+    for aux in _auxiliaries(tree):
+        table[f"{aux.task}/{AUXILIARY}"] = {"level": 1, "kind": "auxiliary", "source": str(aux.source),
+                                            "detail": aux.detail}
+    return table
 
 
 @dataclass(frozen=True)
