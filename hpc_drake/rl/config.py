@@ -7,6 +7,7 @@
 
     [algo]
     name = "sac"                 # "sac" (primitives) | "meta_sac" (meta-policies) | "composenet" (baseline)
+                                 # | "hpc_aux" (weights + a trainable auxiliary primitive, rl/composed_sac.py)
     ...                          # SACConfig / MetaSACConfig / ComposeNetConfig fields (rl/sac.py,
                                  # rl/meta_sac.py, baselines/composenet_sac.py)
 
@@ -27,10 +28,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hpc_drake.baselines.composenet_sac import ComposeNetConfig
+from hpc_drake.rl.composed_sac import ComposedSACConfig
 from hpc_drake.rl.meta_sac import MetaSACConfig
 from hpc_drake.rl.sac import SACConfig
 
-ALGORITHMS: dict[str, type] = {"sac": SACConfig, "meta_sac": MetaSACConfig, "composenet": ComposeNetConfig}
+ALGORITHMS: dict[str, type] = {"sac": SACConfig, "meta_sac": MetaSACConfig, "composenet": ComposeNetConfig,
+                               "hpc_aux": ComposedSACConfig}
 
 
 class ConfigError(ValueError):
@@ -167,12 +170,41 @@ def check_env_kwargs(env_id: str, kwargs: dict, where: str) -> None:
 
 def check_algo_fits_env(config: ExperimentConfig) -> None:
     """meta_sac outputs weights over a compound task's primitives: on an hpc_drake env that is
-    mode = "meta". In flat mode its weights would be taken for the arm's action."""
+    mode = "meta". In flat mode its weights would be taken for the arm's action. hpc_aux sends
+    the composed action itself: mode = "flat", on a compound hpc_drake task (its primitives
+    level-1 skills, the `primitives` table naming children of it, their checkpoints there)."""
     mode = config.env.kwargs.get("mode", "flat")
+    if config.algo_name == "hpc_aux":
+        _check_hpc_aux(config, mode)
     if config.algo_name == "meta_sac" and config.env.id.startswith("hpc_drake/") and mode != "meta":
         raise ConfigError(f"{config.path}: [algo] name = \"meta_sac\" trains weights over a task's primitives, "
                           f"but [env] {config.env.id} has mode = {mode!r} (its action is the arm's): set "
                           f"[env] kwargs mode = \"meta\", or [algo] name = \"sac\" for a flat policy")
+
+
+def _check_hpc_aux(config: ExperimentConfig, mode: str) -> None:
+    from hpc_drake.checkpoints import METADATA_FILE, WEIGHTS_FILE
+    from hpc_drake.envs import ENV_IDS
+    from hpc_drake.rl.composed_sac import check_composed_task
+    from hpc_drake.tasks.spec import get_task
+
+    task = ENV_IDS.get(config.env.id)
+    if task is None:
+        raise ConfigError(f"{config.path}: [algo] name = \"hpc_aux\" composes an hpc_drake task's primitives; "
+                          f"[env] id {config.env.id!r} is not one of {sorted(ENV_IDS)}")
+    if mode != "flat":
+        raise ConfigError(f"{config.path}: [algo] name = \"hpc_aux\" sends the composed action itself: set [env] "
+                          f"kwargs mode = \"flat\", got {mode!r}")
+    try:
+        check_composed_task(task, config.algo)
+    except ValueError as error:
+        raise ConfigError(f"{config.path}: [algo] hpc_aux on {config.env.id}: {error}") from None
+    for child in get_task(task).children:
+        directory = config.algo.checkpoint_dir(child)
+        for name in (METADATA_FILE, WEIGHTS_FILE):
+            if not (Path(directory) / name).is_file():
+                raise ConfigError(f"{config.path}: [algo] primitives: no checkpoint for {child!r}: "
+                                  f"{Path(directory) / name} does not exist")
 
 
 def _build(cls, table, section: str, source: str):

@@ -89,7 +89,7 @@ def describe_env(env: gym.Env, env_id: str, kind: str) -> dict:
     action_names = None
     if spec is not None:
         if kind == "meta_policy":
-            names = getattr(base, "primitive_names", None) or spec.children
+            names = getattr(base, "weight_names", None) or getattr(base, "primitive_names", None) or spec.children
         else:
             names = spec.action_names
         if names and len(names) == act_dim:

@@ -109,6 +109,8 @@ def load_checkpoint_and_env(directory):
         raise checkpoints.CheckpointError(f"{Path(directory) / checkpoints.METADATA_FILE}: field "
                                           f"extra.env_kwargs must be an object, got {env_kwargs!r}")
     check_env_kwargs(extra["env_id"], env_kwargs, f"{Path(directory) / checkpoints.METADATA_FILE}: extra.env_kwargs")
+    if "auxiliary" in metadata:
+        env_kwargs = _auxiliary_env_kwargs(directory, metadata, env_kwargs)
     env = make_env(extra["env_id"], env_kwargs)
     try:
         _check_policy_fits_env(directory, metadata, env, extra["env_id"])
@@ -116,6 +118,23 @@ def load_checkpoint_and_env(directory):
         env.close()
         raise
     return module, metadata, env
+
+
+def _auxiliary_env_kwargs(directory, metadata: dict, env_kwargs: dict) -> dict:
+    """A meta-policy with an auxiliary primitive (rl/composed_sac.py) was trained in flat mode
+    on the composed action; deployed, it is the env in meta mode over its policy tree (the
+    primitives it was trained over, this checkpoint's auxiliary), its weights (P + 1) the
+    action, deterministic: the composed Gaussian's mean, as the trainer's evaluations. (The
+    controller composes in float64 numpy, the trainer in float32 torch: the same to about 1e-6,
+    so an episode on a knife edge may end otherwise.)"""
+    from hpc_drake.hierarchy import tree_from_sources
+    from hpc_drake.tasks.spec import get_task
+
+    algo = ((metadata.get("extra") or {}).get("config") or {}).get("algo") or {}
+    given = algo.get("primitives") or {}
+    primitives = {child: given.get(child) for child in get_task(metadata["task"]).children}
+    tree = tree_from_sources(metadata["task"], primitives, meta_policy=directory)
+    return {**env_kwargs, "mode": "meta", "primitives": tree, "deterministic": True}
 
 
 def _check_policy_fits_env(directory, metadata, env, env_id: str) -> None:

@@ -1,4 +1,5 @@
-"""The training loop shared by SAC (primitives), meta-SAC (meta-policies) and ComposeNet (a baseline).
+"""The training loop shared by SAC (primitives), meta-SAC (meta-policies), composed-policy SAC
+(weights + an auxiliary primitive, composed_sac.py) and ComposeNet (a baseline).
 
 Run directory (out_dir):
     config.toml, config.json   the config as given / as used (after overrides)
@@ -42,6 +43,7 @@ from hpc_drake.rl.config import ConfigError, ExperimentConfig, check_config
 from hpc_drake.rl.envutil import ActionMap, box_dim, describe_env, make_env, observation_feature_names, policy_fn
 from hpc_drake.rl.evaluate import HELD_OUT_SEEDS, evaluate_policy, write_json
 from hpc_drake.rl.logger import LOSS_COLUMNS, CSVLogger, Progress, TensorBoardLogger
+from hpc_drake.rl.composed_sac import ComposedSAC
 from hpc_drake.rl.meta_sac import MetaSAC
 from hpc_drake.checkpoints import save_policy
 from hpc_drake.rl.replay import ReplayBuffer
@@ -87,6 +89,14 @@ def make_agent(config: ExperimentConfig, obs_dim: int, act_dim: int, feature_nam
     """The config's agent; `feature_names` (the env's, in observation order) feed a composenet's trunks."""
     if config.algo_name == "meta_sac":
         return MetaSAC(obs_dim, act_dim, config.algo, seed=_seeds(config.train.seed, 3))
+    if config.algo_name == "hpc_aux":
+        from hpc_drake.envs import ENV_IDS
+
+        agent = ComposedSAC(ENV_IDS[config.env.id], config.algo)
+        if (agent.obs_dim, agent.act_dim) != (obs_dim, act_dim):
+            raise ConfigError(f"{config.path}: [algo] hpc_aux: {config.env.id} has observation {obs_dim} and action "
+                              f"{act_dim}, its task {agent.obs_dim} and {agent.act_dim}")
+        return agent
     if config.algo_name == "composenet":
         if config.env.kwargs.get("mode", "flat") != "flat":
             raise ConfigError(f"{config.path}: [env] kwargs mode must be \"flat\" for composenet (it acts on the "
@@ -276,8 +286,11 @@ class Trainer:
             self._start_episode()
         if self.env_steps < algo.warmup_steps:
             # a fresh random action every warmup_hold_steps steps of the episode, else the last
-            # one again (derived from the episode's actions, so a resumed run does the same)
-            if self.episode_length % algo.warmup_hold_steps == 0:
+            # one again (derived from the episode's actions, so a resumed run does the same);
+            # an agent with its own warm-up (composed_sac: held weights, sampled actions) acts
+            if hasattr(self.agent, "warmup_action"):
+                action = self.agent.warmup_action(self.obs, self.rng, self.episode_length)
+            elif self.episode_length % algo.warmup_hold_steps == 0:
                 action = self.agent.random_action(self.rng)
             else:
                 action = self.episode_actions[-1]
@@ -385,9 +398,11 @@ class Trainer:
         return [e["success_rate"] if e["success_rate"] is not None else -math.inf, e["mean_return"]]
 
     def _export(self, directory: Path, evaluation: dict) -> None:
-        save_policy(
+        # an agent whose deployable policy is not its actor module (composed_sac) writes its own
+        save = getattr(self.agent, "export", None) or (lambda d, **kw: save_policy(d, self.agent.policy_module(),
+                                                                                   **kw))
+        save(
             directory,
-            self.agent.policy_module(),
             kind=self.agent.kind,
             task=self.description["task"],
             feature_names=self.description["feature_names"],
