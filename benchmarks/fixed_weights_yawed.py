@@ -8,8 +8,10 @@ distance switch, the shipped picking meta-policy), each run on hpc_drake/Picking
 meta mode over the shipped reaching and grasping, deterministic, on the held-out seeds
 100000.. The picking meta-policy reads picking's features: the box's yaw (object_yaw) is
 taken out of the observation for it. The policies are independent runs, so they may go in
-parallel processes (--policies); each writes its part (<json-dir>/fixed_weights_picking_yawed.
-<name>.part.json) and --merge joins the parts into fixed_weights_picking_yawed.json.
+parallel processes (--policies NAME --parts-dir DIR); each writes its part
+(DIR/fixed_weights_picking_yawed.<name>.part.json), and --merge --parts-dir DIR joins them into
+<json-dir>/fixed_weights_picking_yawed.json. Without --parts-dir the policies run one after
+another and the result is written at the end.
 """
 
 from __future__ import annotations
@@ -26,14 +28,13 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
-from hpc_drake.rl.evaluate import evaluate_policy, write_json  # noqa: E402
+from hpc_drake.rl.evaluate import evaluate_policy, platform_record, write_json  # noqa: E402
 from hpc_drake.rl.publish import DEFAULT_SEED  # noqa: E402
 from hpc_drake.tasks.spec import get_task  # noqa: E402
 
-sys_path = Path(__file__).resolve().parent
 import sys  # noqa: E402
 
-sys.path.insert(0, str(sys_path))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fixed_weights import policies as picking_policies  # noqa: E402
 
 TASK, ENV_ID, NAME = "picking_yawed", "hpc_drake/PickingYawed-v0", "fixed_weights_picking_yawed"
@@ -55,28 +56,25 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--policies", nargs="+", help="which (default: all)")
     parser.add_argument("--json-dir", help="write the result (or this run's part) there")
-    parser.add_argument("--merge", action="store_true", help="join the parts in --json-dir")
+    parser.add_argument("--parts-dir", help="write each policy's part here (parallel runs) / --merge reads them")
+    parser.add_argument("--merge", action="store_true", help="join the parts of --parts-dir into --json-dir")
     args = parser.parse_args()
     torch.set_num_threads(1)
     found = policies()
     if args.merge:
         results = {}
         for name in found:
-            part = Path(args.json_dir) / f"{NAME}.{name.replace(' ', '_')}.part.json"
+            part = Path(args.parts_dir) / f"{NAME}.{name.replace(' ', '_')}.part.json"
             if part.is_file():
                 results[name] = json.loads(part.read_text())["result"]
-        write_json(Path(args.json_dir) / f"{NAME}.json", {
-            "task": TASK, "env_id": ENV_ID, "episodes": args.episodes, "seed": DEFAULT_SEED,
-            "primitives": "shipped reaching and grasping (training/checkpoints/)",
-            "command": f"benchmarks/fixed_weights_yawed.py --episodes {args.episodes} --json-dir {args.json_dir} "
-                       f"(one process per policy with --policies NAME, then --merge)",
-            "results": results})
+        _write(args, results)
         return
     names = args.policies or list(found)
     unknown = sorted(set(names) - set(found))
     if unknown:
         raise SystemExit(f"unknown policies {unknown}; known: {list(found)}")
     env = gym.make(ENV_ID, mode="meta", deterministic=True)
+    results = {}
     for name in names:
         result = evaluate_policy(env, found[name], args.episodes, DEFAULT_SEED,
                                  on_episode=lambda k, ret, length, info, name=name: print(
@@ -85,10 +83,22 @@ def main() -> None:
         result = {k: v for k, v in result.items() if k != "returns"}
         print(f"{TASK} {name:22s} success {result['success_rate']:.2f}  mean return {result['mean_return']:7.1f}  "
               f"mean length {result['mean_length']:6.1f}", flush=True)
-        if args.json_dir:
-            write_json(Path(args.json_dir) / f"{NAME}.{name.replace(' ', '_')}.part.json",
+        results[name] = result
+        if args.parts_dir:
+            write_json(Path(args.parts_dir) / f"{NAME}.{name.replace(' ', '_')}.part.json",
                        {"policy": name, "result": result})
     env.close()
+    if args.json_dir and not args.parts_dir:
+        _write(args, results)
+
+
+def _write(args, results: dict) -> None:
+    write_json(Path(args.json_dir) / f"{NAME}.json", {
+        "task": TASK, "env_id": ENV_ID, "episodes": args.episodes, "seed": DEFAULT_SEED,
+        "primitives": "the shipped reaching and grasping (training/checkpoints/)",
+        "command": f"benchmarks/fixed_weights_yawed.py --episodes {args.episodes} --json-dir {args.json_dir} "
+                   f"(here one process per policy, --policies NAME --parts-dir DIR, then --merge --parts-dir DIR)",
+        "results": results, "platform": platform_record()})
 
 
 if __name__ == "__main__":
