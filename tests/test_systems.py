@@ -562,8 +562,9 @@ def test_all_zero_weights_are_the_uniform_weights_as_in_the_env():
 def test_controller_diagrams_for_the_renderer():
     diagrams = controller_diagrams()
     assert set(diagrams) == {"picking_controller", "placing_controller", "pick_and_place_controller",
-                             "pick_and_place_level1_controller"}
+                             "pick_and_place_level1_controller", "picking_yawed_auxiliary_controller"}
     assert diagrams["pick_and_place_controller"]().get_name() == "pick_and_place_controller"
+    assert diagrams["picking_yawed_auxiliary_controller"]().get_name() == "picking_yawed_controller"
 
 
 def test_input_weights_only_for_the_outermost_controller():

@@ -52,7 +52,8 @@ class HpcTaskEnv(gym.Env):
     Box(0, 1, (P,)), weights over the task's P primitives (its spec's children, in order),
     and with a policy tree whose top node has an auxiliary primitive (a meta-policy checkpoint
     of hpc_drake.rl.composed_sac, docs/policy_tree.md) Box(0, 1, (P + 1,)), the auxiliary's
-    weight last (`weight_names`); normalised to sum 1 inside; all zeros mean no preference, the uniform weights. Every
+    weight last (`weight_names`); normalised to sum 1 inside; all zeros mean no preference,
+    the uniform weights. Every
     action inside the space is valid, and one outside it is clipped to it. `info` carries
     `is_success`, and in meta mode what the controller applied at the step's policy tick:
     `weights` (normalised), `action_mean`, `action_std` and each compound child's weights.
