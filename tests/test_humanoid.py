@@ -245,6 +245,14 @@ def test_errors_name_the_problem():
         gym.make(JOG, mode="meta")  # no trained primitives shipped yet
 
 
+@pytest.mark.parametrize("bad", [0, -5, 2.0, True])
+def test_bad_episode_length_gives_a_one_line_error(bad):
+    from hpc_drake.humanoid.env import HumanoidEnv  # gym.make takes max_episode_steps for its own wrapper
+    with pytest.raises(ValueError, match="max_episode_steps must be a positive integer") as error:
+        HumanoidEnv(tasks.WALK, max_episode_steps=bad)
+    assert "\n" not in str(error.value)
+
+
 def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):
     """A 200-step smoke run of the trainer's meta-SAC on the jog env in meta mode."""
     kwargs = {"mode": "meta", "primitives": "placeholder"}

@@ -51,11 +51,6 @@ class CheetahEnv(LocomotionEnv):
                          time_step, contact_approximation, render_mode)
         self.observation_names = OBSERVATION_NAMES
 
-    def _check_kwargs(self, mode, composition, render_mode, time_step, max_episode_steps) -> None:
-        super()._check_kwargs(mode, composition, render_mode, time_step, max_episode_steps)
-        if max_episode_steps is not None and not (isinstance(max_episode_steps, int) and max_episode_steps > 0):
-            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
-
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):
         self.cheetah = add_half_cheetah(builder, time_step, contact_approximation)

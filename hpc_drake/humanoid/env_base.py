@@ -83,6 +83,10 @@ class LocomotionEnv(gym.Env):
         steps = period / time_step if time_step > 0 else 0.0
         if not (time_step > 0 and abs(steps - round(steps)) < 1e-9):
             raise ValueError(f"time_step must divide the {period * 1e3:g} ms policy step, got {time_step!r}")
+        # None: the task's own limit; 0 or 2.0 would otherwise pass silently as the default or a float
+        if max_episode_steps is not None and not (isinstance(max_episode_steps, int)
+                                                  and not isinstance(max_episode_steps, bool) and max_episode_steps > 0):
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
 
     # ---- construction ---------------------------------------------------------------------------
     def _add_controller(self, builder, primitives) -> None:
