@@ -18,20 +18,6 @@ LEVEL1 = ["hpc_drake/Reaching-v0", "hpc_drake/Grasping-v0", "hpc_drake/Releasing
 COMPOUND = ["hpc_drake/Picking-v0", "hpc_drake/Placing-v0", "hpc_drake/PickAndPlace-v0"]
 
 
-@pytest.fixture(scope="module")
-def envs():
-    """One env per (id, mode), built once for the module (a build takes about 0.5 s)."""
-    cache = {}
-
-    def get(env_id, **kwargs):
-        key = (env_id, tuple(sorted(kwargs.items())))
-        if key not in cache:
-            cache[key] = gym.make(env_id, **kwargs).unwrapped
-        return cache[key]
-
-    return get
-
-
 @pytest.mark.parametrize("env_id", list(ENV_IDS))
 def test_check_env_flat(env_id):
     check_env(gym.make(env_id, mode="flat").unwrapped, skip_render_check=True)

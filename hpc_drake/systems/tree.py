@@ -35,9 +35,9 @@ AUXILIARY = "auxiliary"  # the auxiliary primitive's name: its weight's name, it
 # eq=False: nodes compare and hash by identity (a policy object need not be hashable), so the
 # same tree object is a key for the env's pool of built Diagrams
 @dataclass(frozen=True, eq=False)
-class GaussianLeaf:
-    """A level-1 skill: `policy` maps the task's features (spec order) to the pre-tanh
-    Gaussian over its actions. source: "scripted", "callable" or the checkpoint directory."""
+class _GaussianPolicyLeaf:
+    """What both Gaussian leaves are: `policy` maps `task`'s features (spec order) to the
+    pre-tanh Gaussian over its actions."""
 
     task: str
     policy: GaussianPolicy
@@ -45,11 +45,8 @@ class GaussianLeaf:
     detail: str = ""  # e.g. a checkpoint's training steps and evaluation
 
     def __post_init__(self):
-        spec = get_task(self.task)
-        if spec.is_compound:
-            raise ValueError(f"GaussianLeaf: {self.task!r} is a compound task; it takes a TaskNode")
         if not callable(self.policy):
-            raise ValueError(f"GaussianLeaf {self.task!r}: policy must be a callable obs -> (mean, std), "
+            raise ValueError(f"{type(self).__name__} {self.task!r}: policy must be a callable obs -> (mean, std), "
                              f"got {type(self.policy).__name__}")
 
     @property
@@ -59,6 +56,17 @@ class GaussianLeaf:
     @property
     def actions(self) -> tuple[str, ...]:
         return get_task(self.task).action_names
+
+
+@dataclass(frozen=True, eq=False)
+class GaussianLeaf(_GaussianPolicyLeaf):
+    """A level-1 skill: `policy` maps the task's features (spec order) to the pre-tanh
+    Gaussian over its actions. source: "scripted", "callable" or the checkpoint directory."""
+
+    def __post_init__(self):
+        if get_task(self.task).is_compound:
+            raise ValueError(f"GaussianLeaf: {self.task!r} is a compound task; it takes a TaskNode")
+        super().__post_init__()
 
     def nodes(self) -> dict:
         return {self.task: self}
@@ -71,31 +79,16 @@ class GaussianLeaf:
 
 
 @dataclass(frozen=True, eq=False)
-class AuxiliaryLeaf:
+class AuxiliaryLeaf(_GaussianPolicyLeaf):
     """A compound task's trainable auxiliary primitive (hpc_drake.rl.composed_sac), once trained:
     `policy` maps the compound task's own features (spec order, no siever) to a pre-tanh
     Gaussian over all of its actions. source: "callable" or the meta-policy's checkpoint
     directory, which holds it (hpc_drake.checkpoints)."""
 
-    task: str  # the compound task it belongs to
-    policy: GaussianPolicy
-    source: str = CALLABLE
-    detail: str = ""
-
     def __post_init__(self):
         if not get_task(self.task).is_compound:
             raise ValueError(f"AuxiliaryLeaf: {self.task!r} is a level-1 skill; an auxiliary belongs to a compound task")
-        if not callable(self.policy):
-            raise ValueError(f"AuxiliaryLeaf {self.task!r}: policy must be a callable obs -> (mean, std), "
-                             f"got {type(self.policy).__name__}")
-
-    @property
-    def features(self) -> tuple[str, ...]:
-        return get_task(self.task).features
-
-    @property
-    def actions(self) -> tuple[str, ...]:
-        return get_task(self.task).action_names
+        super().__post_init__()
 
 
 @dataclass(frozen=True, eq=False)
