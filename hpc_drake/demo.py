@@ -174,26 +174,8 @@ def episode_table(episodes: list[Episode], summary: dict) -> str:
 
 
 def plot_weights(episode: Episode, path, period: float = POLICY_PERIOD) -> None:
-    """Level-2 weights (picking vs placing) on top, level-1 weights below, against time."""
-    import matplotlib
+    """Level-3 weights (picking vs placing) on top, level-2 weights below, against time."""
+    from hpc_drake.weights_plot import plot_weight_panels
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(WEIGHT_PANELS), 1, sharex=True, figsize=(7, 6.5))
-    for ax, (key, title, names) in zip(axes, WEIGHT_PANELS):
-        w = episode.weights[key]
-        t = np.arange(len(w) + 1) * period  # step k's weights hold over [k, k + 1) * period
-        for i, name in enumerate(names):
-            ax.stairs(w[:, i], t, label=name, linewidth=1.8, baseline=None)
-        ax.set_ylim(-0.05, 1.05)
-        ax.set_ylabel("weight")
-        ax.set_title(title, fontsize=10, loc="left")
-        ax.legend(loc="center right", fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"pick_and_place episode {episode.episode} (seed {episode.seed}): "
-                 f"{'placed' if episode.success else episode.outcome}", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    plot_weight_panels(episode.weights, WEIGHT_PANELS, path, f"pick_and_place episode {episode.episode} "
+                       f"(seed {episode.seed}): {'placed' if episode.success else episode.outcome}", period)

@@ -213,6 +213,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="episode k resets with seed SEED + k (default 0)")
     parser.add_argument("--json", metavar="PATH", help="also write the result as JSON")
     parser.add_argument("--quiet", action="store_true", help="no line per episode")
+    parser.add_argument("--weights-plot", metavar="PNG",
+                        help="also plot episode 0's composition weights against time (meta-policy checkpoints)")
 
 
 def run(args) -> int:
@@ -220,7 +222,16 @@ def run(args) -> int:
         check_episodes_and_seed(args.episodes, args.seed)
         if args.json:
             check_writable(args.json)
+        weights_plot = getattr(args, "weights_plot", None)
+        if weights_plot:
+            check_writable(weights_plot, "--weights-plot")
         module, metadata, env = load_checkpoint_and_env(args.checkpoint)
+        if weights_plot:
+            try:
+                panels = _weight_panels(args.checkpoint, metadata, env)
+            except ValueError:
+                env.close()
+                raise
     except ValueError as e:  # CheckpointError, bad env kwargs, bad arguments
         print(f"hpc-drake evaluate: error: {e}", file=sys.stderr)
         return 2
@@ -228,6 +239,8 @@ def run(args) -> int:
           f"seeds {args.seed}..{args.seed + args.episodes - 1}", flush=True)
     progress = None if getattr(args, "quiet", False) else _episode_line(args.episodes)
     try:
+        if weights_plot:  # one episode, before the long evaluation
+            _plot_first_episode(module, metadata, env, args.seed, panels, weights_plot)
         result = run_checkpoint(args.checkpoint, module, metadata, env, args.episodes, args.seed, progress)
     finally:
         env.close()
@@ -245,6 +258,28 @@ def run(args) -> int:
             return 2
         print(f"  wrote {args.json}")
     return 0 if not math.isnan(result["mean_return"]) else 1
+
+
+def _weight_panels(directory, metadata, env):
+    """The weights a meta-policy checkpoint's env reports (ValueError for any other kind)."""
+    from hpc_drake.weights_plot import weight_panels
+
+    kind = _meta(metadata, "kind")
+    if kind != "meta_policy":
+        raise ValueError(f"--weights-plot needs a meta-policy checkpoint; {directory} is a {kind}")
+    return weight_panels(env)
+
+
+def _plot_first_episode(module, metadata, env, seed: int, panels, path) -> None:
+    """Episode 0 (deterministic: the same episode as the evaluation's first), its weights plotted."""
+    from hpc_drake.weights_plot import plot_weight_panels, record_weights
+
+    kind = _meta(metadata, "kind")
+    weights, info, steps = record_weights(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, panels)
+    outcome = {True: "success", False: "failure"}.get(info.get("is_success"), "ended")
+    plot_weight_panels(weights, panels, path, f"{_meta(metadata, 'task')} episode 0 (seed {seed}): {outcome}, "
+                       f"{steps} steps")
+    print(f"  wrote {path}")
 
 
 def _episode_line(episodes: int):

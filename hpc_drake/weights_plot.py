@@ -1,0 +1,71 @@
+"""One episode's composition weights against time (the paper's Fig. 4), for any meta-mode env.
+
+A meta-mode env (hpc_drake.envs.task_env) reports in `info` the normalised weights it applied
+at each policy step ("weights", over `env.weight_names`: the task's children, then
+"auxiliary" when its policy tree carries one) and, for every compound child, that child's own
+weights ("<child>_weights", over the child's children). `weight_panels(env)` lists them, top
+level first; `plot_weight_panels` draws one panel each, a step's weights held over its 50 ms.
+Used by `hpc-drake demo` (weights.png) and `hpc-drake evaluate --weights-plot`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hpc_drake.control.action_to_target import POLICY_PERIOD
+
+
+def weight_panels(env) -> list[tuple[str, str, tuple[str, ...]]]:
+    """(info key, panel title, names of the weighed policies) of a meta-mode env, top first."""
+    from hpc_drake.tasks.spec import get_task
+
+    base = env.unwrapped
+    names = getattr(base, "weight_names", None)
+    if not names:
+        raise ValueError(f"{type(base).__name__} has no composition weights (a meta-mode env reports them)")
+    spec = base.spec_task
+    panels = [("weights", spec.name, tuple(names))]
+    panels += [(f"{child}_weights", child, tuple(get_task(child).children))
+               for child in spec.children if get_task(child).children]
+    return panels
+
+
+def plot_weight_panels(weights: dict, panels, path, title: str, period: float = POLICY_PERIOD) -> None:
+    """One panel per (key, panel title, names) of `panels`; weights[key] is (steps, len(names))."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(7, 1.2 + 1.8 * len(panels)), squeeze=False)
+    for ax, (key, panel_title, names) in zip(axes[:, 0], panels):
+        w = np.asarray(weights[key])
+        if w.ndim != 2 or w.shape[1] != len(names):
+            raise ValueError(f"weights[{key!r}] has shape {w.shape}, expected (steps, {len(names)})")
+        t = np.arange(len(w) + 1) * period  # step k's weights hold over [k, k + 1) * period
+        for i, name in enumerate(names):
+            ax.stairs(w[:, i], t, label=name, linewidth=1.8, baseline=None)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_ylabel("weight")
+        ax.set_title(panel_title, fontsize=10, loc="left")
+        ax.legend(loc="center right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def record_weights(env, policy, seed: int, panels) -> tuple[dict, dict, int]:
+    """Run one episode (reset with `seed`, action = policy(obs)); returns the weights of each
+    panel's info key per step, the last info and the number of steps."""
+    obs, info = env.reset(seed=seed)
+    weights = {key: [] for key, _, _ in panels}
+    steps, done = 0, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        steps, done = steps + 1, terminated or truncated
+        for key in weights:
+            weights[key].append(info[key])
+    return {key: np.array(v) for key, v in weights.items()}, info, steps
