@@ -71,7 +71,7 @@ from hpc_drake.systems.tree import (  # noqa: F401  (the tree's types, for users
     PolicyTree,
     TaskNode,
 )
-from hpc_drake.tasks.spec import TaskSpec, get_task
+from hpc_drake.tasks.spec import TaskSpec, action_subset_indices, get_task
 
 MODES = ("auto", "scripted", "shipped")
 _CACHE_SIZE = 64  # loaded checkpoints kept (a training run writes a new one per evaluation)
@@ -88,8 +88,9 @@ def load_checkpoint_policy(directory, task: str):
 
 
 def load_checkpoint_auxiliary(directory, task: str):
-    """-> the numpy callable obs -> (mean, std) of the auxiliary primitive that `task`'s
-    meta-policy checkpoint in `directory` carries, or None (cached with load_checkpoint_policy)."""
+    """-> (the numpy callable obs -> (mean, std), its action names) of the auxiliary primitive
+    that `task`'s meta-policy checkpoint in `directory` carries, or None (cached with
+    load_checkpoint_policy)."""
     return _load(directory, task)[2]
 
 
@@ -111,10 +112,12 @@ def _load(directory, task: str):
                                   f"expected {names!r}")
         aux_module = load_auxiliary(directory, metadata)
         if aux_module is not None:
-            if metadata["auxiliary"]["action_names"] != list(spec.action_names):
-                raise CheckpointError(f"{directory / METADATA_FILE}: field 'auxiliary.action_names' is "
-                                      f"{metadata['auxiliary']['action_names']!r}, expected {list(spec.action_names)!r}")
-            auxiliary = policy_callable(aux_module, GAUSSIAN, spec.observation_dim, spec.action_dim)
+            names = metadata["auxiliary"]["action_names"]
+            try:  # some of the task's actions, in its order (an auxiliary may cover a few dims)
+                action_subset_indices(task, names if isinstance(names, list) else [names])
+            except ValueError as error:
+                raise CheckpointError(f"{directory / METADATA_FILE}: field 'auxiliary.action_names': {error}") from None
+            auxiliary = (policy_callable(aux_module, GAUSSIAN, spec.observation_dim, len(names)), tuple(names))
     kind, out_dim = (WEIGHTS, len(metadata["action_names"])) if compound else (GAUSSIAN, spec.action_dim)
     _LOADED[key] = (policy_callable(module, kind, spec.observation_dim, out_dim), metadata, auxiliary)
     while len(_LOADED) > _CACHE_SIZE:
@@ -222,8 +225,8 @@ def _auxiliary(directory, task: str, source: str, detail: str):
     """The AuxiliaryLeaf of the meta-policy checkpointed in `directory`, or None."""
     if not get_task(task).is_compound:
         return None
-    policy = load_checkpoint_auxiliary(directory, task)
-    return None if policy is None else AuxiliaryLeaf(task, policy, source, detail)
+    loaded = load_checkpoint_auxiliary(directory, task)
+    return None if loaded is None else AuxiliaryLeaf(task, loaded[0], source, detail, action_names=loaded[1])
 
 
 def _given_tree(task: str, tree: PolicyTree, meta_policy) -> PolicyTree:

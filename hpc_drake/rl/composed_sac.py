@@ -5,7 +5,7 @@ primitive" for what the fixed primitives miss).
 The policy IS the composition. For a compound task with fixed level-1 primitives 1..P:
 
     (mu_i, s_i) = primitive_i(sieve_i(s))              frozen: loaded checkpoints, no gradient
-    (mu_a, s_a) = auxiliary(s)                         trainable GaussianActor, all action dims
+    (mu_a, s_a) = auxiliary(s)                         trainable GaussianActor, over auxiliary_actions
     w           = WeightActor(s)                       trainable, softmax over P + 1
     (mu, sigma) = compose([mu_1..mu_P, mu_a], [s_1..s_P, s_a], w)     eq. (2), the torch path
     a           = tanh(mu + sigma * eps)               reparameterised, eps ~ N(0, I)
@@ -64,7 +64,7 @@ from hpc_drake.checkpoints import AUXILIARY_NAME, default_checkpoint_dir, load_p
 from hpc_drake.composition import RULES, compose
 from hpc_drake.rl.networks import GaussianActor, WeightActor
 from hpc_drake.rl.sac import SAC, SACConfig
-from hpc_drake.tasks.spec import action_indices, feature_slices, get_task
+from hpc_drake.tasks.spec import action_indices, action_subset_indices, feature_slices, get_task
 
 
 @dataclass
@@ -78,6 +78,8 @@ class ComposedSACConfig(SACConfig):
     auxiliary_hidden_sizes: list[int] | None = None  # None: hidden_sizes
     auxiliary_init_weight: float = 0.05  # the auxiliary's initial share of the weights
     auxiliary_init_std: float = 1.0  # the auxiliary's initial pre-tanh std, every dim
+    # the action dims the auxiliary covers (the task's names, in its order); None: all of them
+    auxiliary_actions: list[str] | None = None
     dirichlet_concentration: float = 1.0  # c of the warm-up weights' Dirichlet (as meta-SAC's)
 
     def __post_init__(self):
@@ -113,6 +115,8 @@ def check_composed_task(task: str, config: ComposedSACConfig) -> None:
     stray = sorted(set(config.primitives) - set(spec.children))
     if stray:
         raise ValueError(f"primitives names {stray}, which are not children of {task!r} {list(spec.children)}")
+    if config.auxiliary_actions is not None:
+        action_subset_indices(task, config.auxiliary_actions, "auxiliary_actions")
 
 
 class ComposedActor(nn.Module):
@@ -122,7 +126,7 @@ class ComposedActor(nn.Module):
 
     def __init__(self, task: str, primitives, hidden_sizes=(256, 256), auxiliary: bool = True,
                  auxiliary_hidden_sizes=None, composition: str = "hpc", auxiliary_init_weight: float = 0.05,
-                 auxiliary_init_std: float = 1.0):
+                 auxiliary_init_std: float = 1.0, auxiliary_actions=None):
         super().__init__()
         spec = get_task(task)
         self.task, self.composition = task, composition
@@ -142,18 +146,20 @@ class ComposedActor(nn.Module):
             self._sieves.append(torch.as_tensor(index, dtype=torch.long))
         indices = [tuple(action_indices(child, task)) for child in spec.children]
         self.has_auxiliary = bool(auxiliary)
+        self.auxiliary_actions = tuple(spec.action_names if auxiliary_actions is None else auxiliary_actions)
         if self.has_auxiliary:
-            indices.append(tuple(range(self.act_dim)))
+            indices.append(tuple(action_subset_indices(task, self.auxiliary_actions, "auxiliary_actions")))
         self.action_indices = tuple(indices)
         self.weights = WeightActor(self.obs_dim, len(indices), hidden_sizes)
         self.auxiliary = None
         if self.has_auxiliary:
-            self.auxiliary = GaussianActor(self.obs_dim, self.act_dim, auxiliary_hidden_sizes or hidden_sizes)
+            n = len(self.auxiliary_actions)
+            self.auxiliary = GaussianActor(self.obs_dim, n, auxiliary_hidden_sizes or hidden_sizes)
             with torch.no_grad():
                 last = self.auxiliary.body[-1]
                 last.weight.zero_()
-                last.bias[: self.act_dim] = 0.0
-                last.bias[self.act_dim:] = math.log(auxiliary_init_std)
+                last.bias[:n] = 0.0
+                last.bias[n:] = math.log(auxiliary_init_std)
                 # the weights' softmax: the auxiliary's share auxiliary_init_weight when the others are 0
                 p = len(spec.children)
                 self.weights.body[-1].bias[-1] = math.log(auxiliary_init_weight * p / (1.0 - auxiliary_init_weight))
@@ -209,7 +215,8 @@ class ComposedSAC(SAC):
                                     action_names=get_task(child).action_names)
             primitives.append(module)
         return ComposedActor(self.task, primitives, cfg.hidden_sizes, cfg.auxiliary, cfg.auxiliary_hidden_sizes,
-                             cfg.composition, cfg.auxiliary_init_weight, cfg.auxiliary_init_std)
+                             cfg.composition, cfg.auxiliary_init_weight, cfg.auxiliary_init_std,
+                             cfg.auxiliary_actions)
 
     def set_observation_statistics(self, mean, std) -> None:
         """The weight actor's, the auxiliary's and the critics' normalisers: each fixed
@@ -245,7 +252,7 @@ class ComposedSAC(SAC):
         return save_policy(directory, actor.weights, kind="meta_policy", task=task, feature_names=feature_names,
                            action_names=list(actor.weight_names), hidden_sizes=list(actor.weights.hidden),
                            training_steps=training_steps, seed=seed, evaluation=evaluation, extra=extra,
-                           auxiliary=actor.auxiliary, auxiliary_action_names=list(get_task(self.task).action_names))
+                           auxiliary=actor.auxiliary, auxiliary_action_names=list(actor.auxiliary_actions))
 
     def state_dict(self) -> dict:
         warmup = None if self._warmup_weights is None else self._warmup_weights.copy()

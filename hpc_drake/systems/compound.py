@@ -24,7 +24,8 @@ A node without a meta-policy gives the Diagram an input port `weights`.
 
 A node with an auxiliary primitive (TaskNode.auxiliary, trained by hpc_drake.rl.composed_sac)
 gets one more PrimitiveSystem, `<T>_auxiliary`, on the node's whole observation (no siever:
-it reads the compound task's own features) and over all of T's action dims; the composer
+it reads the compound task's own features) and over the action dims it names (all of T's
+by default; AuxiliaryLeaf.action_names); the composer
 has one more input, `auxiliary_gaussian`, and the weights (meta-policy output or `weights`
 input) one more entry, last. The composition is the same compose() code: the auxiliary is
 one more primitive to it.
@@ -189,8 +190,8 @@ def _add_compound(wiring, spec, obs_port, weights_port, node: TaskNode):
             children[child.task] = PrimitiveSystem(child.policy, child_spec.observation_dim, child_spec.action_dim,
                                                    f"{child.task}_primitive")
     indices = [action_indices(child, spec.name) for child in spec.children]
-    if node.auxiliary is not None:  # one more primitive, over every action dim, last
-        indices.append(list(range(spec.action_dim)))
+    if node.auxiliary is not None:  # one more primitive, over the dims it names, last
+        indices.append(node.auxiliary.action_indices)
     composer = builder.AddSystem(GaussianComposer(
         indices, spec.action_dim, node.composition,
         primitive_names=node.weight_names, name=f"{spec.name}_composer", packed_inputs=True))
@@ -210,7 +211,8 @@ def _add_compound(wiring, spec, obs_port, weights_port, node: TaskNode):
                 elif port.get_name().endswith("_weights"):
                     child_weights[f"{child}_{port.get_name()}"] = port
     if node.auxiliary is not None:
-        auxiliary = builder.AddSystem(PrimitiveSystem(node.auxiliary.policy, spec.observation_dim, spec.action_dim,
+        auxiliary = builder.AddSystem(PrimitiveSystem(node.auxiliary.policy, spec.observation_dim,
+                                                      len(node.auxiliary.action_names),
                                                       f"{spec.name}_{AUXILIARY}"))
         wiring.connect(obs_port, auxiliary.GetInputPort("observation"))
         builder.Connect(auxiliary.GetOutputPort("gaussian"), composer.GetInputPort(f"{AUXILIARY}_gaussian"))

@@ -12,7 +12,8 @@ policies, the `primitives=` forms): hpc_drake.hierarchy, docs/policy_tree.md.
 
 A node's optional auxiliary is one more Gaussian primitive beside its fixed children, trained
 with the node's meta-policy (hpc_drake.rl.composed_sac): it reads the node's own features and
-proposes a Gaussian over all of the node's action dims, and the meta-policy's weights then
+proposes a Gaussian over the node's action dims (all, or the ones named, e.g. only the wrist's
+yaw), and the meta-policy's weights then
 have one more entry, the auxiliary's, last (children in spec order, then "auxiliary").
 """
 
@@ -24,7 +25,7 @@ from typing import Callable, Union
 import numpy as np
 
 from hpc_drake.composition import RULES
-from hpc_drake.tasks.spec import get_task
+from hpc_drake.tasks.spec import action_subset_indices, get_task
 
 GaussianPolicy = Callable[[np.ndarray], tuple]  # obs -> pre-tanh (mean, std), numpy float64
 WeightsPolicy = Callable[[np.ndarray], np.ndarray]  # obs -> non-negative weights over the children
@@ -82,13 +83,27 @@ class GaussianLeaf(_GaussianPolicyLeaf):
 class AuxiliaryLeaf(_GaussianPolicyLeaf):
     """A compound task's trainable auxiliary primitive (hpc_drake.rl.composed_sac), once trained:
     `policy` maps the compound task's own features (spec order, no siever) to a pre-tanh
-    Gaussian over all of its actions. source: "callable" or the meta-policy's checkpoint
+    Gaussian over `action_names`, some of the task's actions in its order (empty: all of them),
+    as a fixed primitive covers its own. source: "callable" or the meta-policy's checkpoint
     directory, which holds it (hpc_drake.checkpoints)."""
+
+    action_names: tuple[str, ...] = ()
 
     def __post_init__(self):
         if not get_task(self.task).is_compound:
             raise ValueError(f"AuxiliaryLeaf: {self.task!r} is a level-1 skill; an auxiliary belongs to a compound task")
+        object.__setattr__(self, "action_names", tuple(self.action_names) or get_task(self.task).action_names)
+        action_subset_indices(self.task, self.action_names, f"AuxiliaryLeaf {self.task!r}: action_names")
         super().__post_init__()
+
+    @property
+    def actions(self) -> tuple[str, ...]:
+        return self.action_names
+
+    @property
+    def action_indices(self) -> list[int]:
+        """Which dims of the task's action it covers."""
+        return action_subset_indices(self.task, self.action_names)
 
 
 @dataclass(frozen=True, eq=False)

@@ -123,3 +123,19 @@ def action_indices(child: str, parent: str) -> list[int]:
     """Which dims of `parent`'s action the child task's action covers, in the child's order."""
     parent_names = get_task(parent).action_names
     return [parent_names.index(a) for a in get_task(child).action_names]
+
+
+def action_subset_indices(task: str, names, what: str = "action names") -> list[int]:
+    """Indices in `task`'s action of `names`, a non-empty selection of its action names in the
+    task's order (e.g. an auxiliary primitive's dims): ValueError naming `what` otherwise."""
+    action_names = get_task(task).action_names
+    names = list(names)
+    unknown = [n for n in names if n not in action_names]
+    if not names or unknown or len(set(names)) != len(names):
+        problem = "is empty" if not names else (f"names {unknown}, not actions of {task!r}" if unknown
+                                                 else "repeats a name")
+        raise ValueError(f"{what} {names} {problem}: give some of {list(action_names)}, in that order")
+    indices = [action_names.index(n) for n in names]
+    if indices != sorted(indices):
+        raise ValueError(f"{what} {names} are not in {task!r}'s order {list(action_names)}")
+    return indices
