@@ -443,3 +443,75 @@ def test_picking_yawed_env_observes_the_yaw_in_hand_and_the_sievers_leave_it_out
     finally:
         env.close()
     assert all("object_yaw_in_hand" not in get_task(c).features for c in SPEC.children)
+
+
+# -- an auxiliary over some of the action dims -----------------------------------------------------
+def test_an_auxiliary_over_the_yaw_alone_composes_by_equation_2_and_leaves_the_other_dims_to_the_primitives(
+        primitive_dirs):
+    agent = _agent(primitive_dirs, auxiliary_actions=["dyaw"])
+    actor = agent.actor
+    assert actor.action_indices[-1] == (5,) and actor.auxiliary.act_dim == 1
+    with torch.no_grad():
+        actor.auxiliary.body[-1].bias[:] = torch.tensor([0.7, -2.0])  # mean 0.7, std e^-2
+        actor.weights.body[-1].bias[-1] = 1.5
+    obs = torch.as_tensor(_observations(5))
+    mean, log_std = actor(obs)
+    with torch.no_grad():
+        w = actor.weights(obs).double().numpy()
+        (m_r, m_g), (s_r, s_g) = [[x.double().numpy() for x in xs] for xs in actor.fixed_gaussians(obs)]
+    for j in range(7):
+        terms = [(w[:, 1], m_g[:, j], s_g[:, j])] + ([(w[:, 0], m_r[:, j], s_r[:, j])] if j < 6 else [])
+        if j == 5:  # the yaw: the auxiliary's N(0.7, e^-4) too
+            terms.append((w[:, 2], np.full(5, 0.7), np.full(5, math.exp(-2.0))))
+        covered = sum(t[0] for t in terms)
+        precision = sum(wi / si**2 for wi, _, si in terms)
+        np.testing.assert_allclose(mean[:, j].detach().double().numpy(),
+                                   covered * sum(wi * mi / si**2 for wi, mi, si in terms) / precision, rtol=1e-5,
+                                   atol=1e-6)
+        np.testing.assert_allclose(log_std[:, j].detach().exp().double().numpy(), np.sqrt(covered / precision),
+                                   rtol=1e-5)
+    assert w[:, 2].min() > 0.3
+
+
+def test_a_yaw_auxiliary_round_trips_and_the_controller_acts_as_the_learner(primitive_dirs, tmp_path):
+    agent = _agent(primitive_dirs, auxiliary_actions=["dyaw"])
+    with torch.no_grad():
+        agent.actor.auxiliary.body[-1].weight.normal_(0.0, 0.3)
+        agent.actor.auxiliary.body[-1].bias[:] = torch.tensor([0.5, -1.5])
+        agent.actor.weights.body[-1].bias[-1] = 1.5
+    directory = _exported(agent, tmp_path / "policy")
+    assert json.loads((directory / "policy.json").read_text())["auxiliary"]["action_names"] == ["dyaw"]
+    tree = tree_from_sources(TASK, primitive_dirs, meta_policy=str(directory))
+    assert tree.auxiliary.action_names == ("dyaw",) and tree.auxiliary.action_indices == [5]
+    controller = build_compound_controller(tree)
+    context = controller.CreateDefaultContext()
+    for o in _observations(3, seed=7):
+        controller.GetInputPort("observation").FixValue(context, o.astype(float))
+        latch_inputs(controller, context)
+        with torch.no_grad():
+            mean, _ = agent.actor(torch.as_tensor(o))
+        np.testing.assert_allclose(controller.GetOutputPort("action").Eval(context), torch.tanh(mean).numpy(),
+                                   atol=1e-6)
+
+
+def test_a_checkpoint_whose_auxiliary_names_a_stranger_action_is_refused(primitive_dirs, tmp_path):
+    directory = _exported(_agent(primitive_dirs, auxiliary_actions=["dyaw"]), tmp_path / "policy")
+    meta = json.loads((directory / "policy.json").read_text())
+    meta["auxiliary"]["action_names"] = ["twist"]
+    (directory / "policy.json").write_text(json.dumps(meta))
+    with pytest.raises(CheckpointError, match=r"auxiliary.action_names.*'twist'"):
+        tree_from_sources(TASK, primitive_dirs, meta_policy=str(directory))
+
+
+@pytest.mark.parametrize("names, fragment", [
+    ('["dyaw", "twist"]', "names ['twist'], not actions of 'picking_yawed'"),
+    ("[]", "is empty"),
+    ('["dyaw", "dx"]', "not in 'picking_yawed''s order"),
+])
+def test_bad_auxiliary_actions_are_one_line_config_errors(primitive_dirs, tmp_path, names, fragment):
+    from hpc_drake.rl.config import ConfigError, check_config, load_config
+
+    with pytest.raises(ConfigError) as error:
+        check_config(load_config(_config(tmp_path, primitive_dirs, f"auxiliary_actions = {names}")))
+    assert "auxiliary_actions" in str(error.value) and fragment in str(error.value), str(error.value)
+    assert "\n" not in str(error.value)
