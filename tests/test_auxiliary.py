@@ -483,6 +483,8 @@ def test_a_yaw_auxiliary_round_trips_and_the_controller_acts_as_the_learner(prim
     assert json.loads((directory / "policy.json").read_text())["auxiliary"]["action_names"] == ["dyaw"]
     tree = tree_from_sources(TASK, primitive_dirs, meta_policy=str(directory))
     assert tree.auxiliary.action_names == ("dyaw",) and tree.auxiliary.action_indices == [5]
+    assert "| picking_yawed/auxiliary | 1 | auxiliary primitive over dyaw |" in tree.describe()
+    assert tree.as_dict()["picking_yawed/auxiliary"]["actions"] == ["dyaw"]
     controller = build_compound_controller(tree)
     context = controller.CreateDefaultContext()
     for o in _observations(3, seed=7):

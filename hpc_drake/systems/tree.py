@@ -212,7 +212,8 @@ def _describe(tree) -> str:
         kind = "meta-policy" if isinstance(node, TaskNode) else "primitive"
         rows.append(f"| {node.task} | {get_task(node.task).level} | {kind} | {_label(node)} |")
     for aux in _auxiliaries(tree):
-        rows.append(f"| {aux.task}/{AUXILIARY} | 1 | auxiliary primitive | {_label(aux)} |")
+        over = "" if aux.action_names == get_task(aux.task).action_names else f" over {', '.join(aux.action_names)}"
+        rows.append(f"| {aux.task}/{AUXILIARY} | 1 | auxiliary primitive{over} | {_label(aux)} |")
     return "\n".join(rows)
 
 
@@ -222,14 +223,15 @@ def _auxiliaries(tree) -> list:
 
 
 def _as_dict(tree) -> dict:
-    """JSON-ready: task -> {level, kind, source, detail} (an auxiliary: "<task>/auxiliary")."""
+    """JSON-ready: task -> {level, kind, source, detail} (an auxiliary: "<task>/auxiliary", with
+    the actions it covers)."""
     table = {node.task: {"level": get_task(node.task).level,
                          "kind": "meta_policy" if isinstance(node, TaskNode) else "primitive",
                          "source": str(node.source), "detail": node.detail}
              for node in tree.nodes().values()}
     for aux in _auxiliaries(tree):
         table[f"{aux.task}/{AUXILIARY}"] = {"level": 1, "kind": "auxiliary", "source": str(aux.source),
-                                            "detail": aux.detail}
+                                            "detail": aux.detail, "actions": list(aux.action_names)}
     return table
 
 
