@@ -6,6 +6,12 @@ at each policy step ("weights", over `env.weight_names`: the task's children, th
 weights ("<child>_weights", over the child's children). `weight_panels(env)` lists them, top
 level first; `plot_weight_panels` draws one panel each, a step's weights held over its 50 ms.
 Used by `hpc-drake demo` (weights.png) and `hpc-drake evaluate --weights-plot`.
+
+A weight alone does not say how much a policy moves an action dim: eq. (2) weighs each
+Gaussian by w_i / s_i^2 on each dim, so a primitive with a small weight and a small std can
+still set the command. For a node with an auxiliary primitive, `precision_shares` gives each
+weighed policy's share of that precision on the auxiliary's dims, which is when the auxiliary
+is in use.
 """
 
 from __future__ import annotations
@@ -31,14 +37,15 @@ def weight_panels(env) -> list[tuple[str, str, tuple[str, ...]]]:
 
 
 def plot_weight_panels(weights: dict, panels, path, title: str, period: float = POLICY_PERIOD) -> None:
-    """One panel per (key, panel title, names) of `panels`; weights[key] is (steps, len(names))."""
+    """One panel per (key, panel title, names[, y label]) of `panels` (y label "weight" if not
+    given); weights[key] is (steps, len(names))."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(7, 1.2 + 1.8 * len(panels)), squeeze=False)
-    for ax, (key, panel_title, names) in zip(axes[:, 0], panels):
+    for ax, (key, panel_title, names, *ylabel) in zip(axes[:, 0], panels):
         w = np.asarray(weights[key])
         if w.ndim != 2 or w.shape[1] != len(names):
             raise ValueError(f"weights[{key!r}] has shape {w.shape}, expected (steps, {len(names)})")
@@ -46,7 +53,7 @@ def plot_weight_panels(weights: dict, panels, path, title: str, period: float = 
         for i, name in enumerate(names):
             ax.stairs(w[:, i], t, label=name, linewidth=1.8, baseline=None)
         ax.set_ylim(-0.05, 1.05)
-        ax.set_ylabel("weight")
+        ax.set_ylabel(ylabel[0] if ylabel else "weight")
         ax.set_title(panel_title, fontsize=10, loc="left")
         ax.legend(loc="center right", fontsize=8)
         ax.grid(alpha=0.3)
@@ -57,15 +64,45 @@ def plot_weight_panels(weights: dict, panels, path, title: str, period: float = 
     plt.close(fig)
 
 
-def record_weights(env, policy, seed: int, panels) -> tuple[dict, dict, int]:
+def record_weights(env, policy, seed: int, panels) -> tuple[dict, dict, int, np.ndarray]:
     """Run one episode (reset with `seed`, action = policy(obs)); returns the weights of each
-    panel's info key per step, the last info and the number of steps."""
+    panel's info key per step, the last info, the number of steps and the observation each
+    step's action was chosen on."""
     obs, info = env.reset(seed=seed)
-    weights = {key: [] for key, _, _ in panels}
+    weights = {key: [] for key, *_ in panels}
+    observations = []
     steps, done = 0, False
     while not done:
+        observations.append(np.asarray(obs, float))
         obs, _, terminated, truncated, info = env.step(policy(obs))
         steps, done = steps + 1, terminated or truncated
         for key in weights:
             weights[key].append(info[key])
-    return {key: np.array(v) for key, v in weights.items()}, info, steps
+    return {key: np.array(v) for key, v in weights.items()}, info, steps, np.array(observations)
+
+
+def precision_shares(node, observations, weights) -> dict[str, np.ndarray]:
+    """action name -> (steps, P + 1): each weighed policy's share of eq. (2)'s precision
+    sum_i w_i / s_i^2 on each of the auxiliary's dims, for a TaskNode whose children are skills
+    (GaussianLeaf) and which has an auxiliary; a policy not covering a dim has share 0.
+    observations: the node's features per step; weights: the normalised weights per step."""
+    from hpc_drake.tasks.spec import action_indices, feature_slices, get_task
+
+    if node.auxiliary is None or any(get_task(c.task).is_compound for c in node.children):
+        raise ValueError(f"precision shares need a node over skills with an auxiliary; {node.task!r} is not one")
+    spec = get_task(node.task)
+    slices = feature_slices(spec.features)
+    sieves = [np.concatenate([np.arange(slices[f].start, slices[f].stop) for f in get_task(c.task).features])
+              for c in node.children]
+    covers = [action_indices(c.task, node.task) for c in node.children] + [node.auxiliary.action_indices]
+    dims = node.auxiliary.action_indices
+    shares = np.zeros((len(observations), len(covers), len(dims)))
+    for k, (obs, w) in enumerate(zip(np.asarray(observations, float), np.asarray(weights, float))):
+        stds = [child.policy(obs[sieve])[1] for child, sieve in zip(node.children, sieves)]
+        stds.append(node.auxiliary.policy(obs)[1])
+        for i, (cover, std) in enumerate(zip(covers, stds)):
+            for d, j in enumerate(dims):
+                if j in cover:
+                    shares[k, i, d] = w[i] / float(np.asarray(std)[cover.index(j)]) ** 2
+        shares[k] /= np.maximum(shares[k].sum(axis=0, keepdims=True), np.finfo(float).tiny)
+    return {spec.action_names[j]: shares[:, :, d] for d, j in enumerate(dims)}

@@ -517,3 +517,25 @@ def test_bad_auxiliary_actions_are_one_line_config_errors(primitive_dirs, tmp_pa
         check_config(load_config(_config(tmp_path, primitive_dirs, f"auxiliary_actions = {names}")))
     assert "auxiliary_actions" in str(error.value) and fragment in str(error.value), str(error.value)
     assert "\n" not in str(error.value)
+
+
+def test_precision_shares_are_each_policys_part_of_equation_2_on_the_auxiliarys_dims(primitive_dirs, tmp_path):
+    from hpc_drake.weights_plot import precision_shares
+
+    agent = _agent(primitive_dirs, auxiliary_actions=["dyaw"])
+    with torch.no_grad():
+        agent.actor.auxiliary.body[-1].bias[:] = torch.tensor([0.5, -1.5])
+        agent.actor.weights.body[-1].bias[-1] = 1.5
+    tree = tree_from_sources(TASK, primitive_dirs, meta_policy=str(_exported(agent, tmp_path / "policy")))
+    obs = _observations(4, seed=9).astype(float)
+    weights = np.array([tree.weights(o) for o in obs])
+    shares = precision_shares(tree, obs, weights)
+    assert list(shares) == ["dyaw"] and shares["dyaw"].shape == (4, 3)
+    with torch.no_grad():
+        (_, _), (s_r, s_g) = agent.actor.fixed_gaussians(torch.as_tensor(obs, dtype=torch.float32))
+    p = np.stack([weights[:, 0] / s_r[:, 5].double().numpy() ** 2, weights[:, 1] / s_g[:, 5].double().numpy() ** 2,
+                  weights[:, 2] / math.exp(-1.5) ** 2], axis=1)
+    np.testing.assert_allclose(shares["dyaw"], p / p.sum(axis=1, keepdims=True), rtol=1e-4)
+    assert shares["dyaw"][:, 2].min() > 0.01  # the auxiliary's std e^-1.5 gives it a visible share
+    with pytest.raises(ValueError, match="with an auxiliary"):
+        precision_shares(tree_from_sources(TASK, primitive_dirs, meta_policy="input"), obs, weights[:, :2])

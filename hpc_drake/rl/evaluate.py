@@ -240,7 +240,7 @@ def run(args) -> int:
     progress = None if getattr(args, "quiet", False) else _episode_line(args.episodes)
     try:
         if weights_plot:  # one episode, before the long evaluation
-            _plot_first_episode(module, metadata, env, args.seed, panels, weights_plot)
+            _plot_first_episode(args.checkpoint, module, metadata, env, args.seed, panels, weights_plot)
         result = run_checkpoint(args.checkpoint, module, metadata, env, args.episodes, args.seed, progress)
     finally:
         env.close()
@@ -270,12 +270,21 @@ def _weight_panels(directory, metadata, env):
     return weight_panels(env)
 
 
-def _plot_first_episode(module, metadata, env, seed: int, panels, path) -> None:
+def _plot_first_episode(directory, module, metadata, env, seed: int, panels, path) -> None:
     """Episode 0 (deterministic: the same episode as the evaluation's first), its weights plotted."""
     from hpc_drake.weights_plot import plot_weight_panels, record_weights
 
     kind = _meta(metadata, "kind")
-    weights, info, steps = record_weights(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, panels)
+    weights, info, steps, observations = record_weights(
+        env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, panels)
+    if "auxiliary" in metadata:  # when the auxiliary sets its dims: its share of eq. (2)'s precision
+        from hpc_drake.weights_plot import precision_shares
+
+        node = _auxiliary_env_kwargs(directory, metadata, {})["primitives"]
+        for name, share in precision_shares(node, observations, weights["weights"]).items():
+            panels = [*panels, (f"{name}_precision_share", f"share of the {name} command (w_i / s_i^2, eq. 2)",
+                                panels[0][2], "share")]
+            weights[f"{name}_precision_share"] = share
     outcome = {True: "success", False: "failure"}.get(info.get("is_success"), "ended")
     plot_weight_panels(weights, panels, path, f"{_meta(metadata, 'task')} episode 0 (seed {seed}): {outcome}, "
                        f"{steps} steps")
