@@ -1,7 +1,7 @@
 """HPC with the fixed primitives alone on picking_yawed (the box yawed +-45 deg): does it fall short?
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fixed_weights_yawed.py [--episodes 100]
-        [--policies NAME ...] [--json-dir training/eval]
+        [--policies NAME ...] [--json-dir training/eval] [--oracle-yaw]
 
 The policies of benchmarks/fixed_weights.py for picking (constant weights, the scripted
 distance switch, the shipped picking meta-policy), each run on hpc_drake/PickingYawed-v0 in
@@ -12,6 +12,12 @@ parallel processes (--policies NAME --parts-dir DIR); each writes its part
 (DIR/fixed_weights_picking_yawed.<name>.part.json), and --merge --parts-dir DIR joins them into
 <json-dir>/fixed_weights_picking_yawed.json. Without --parts-dir the policies run one after
 another and the result is written at the end.
+
+--oracle-yaw asks whether the wrist's turn is all the fixed primitives miss: beside each
+policy's weights (scaled by 1 - ORACLE_WEIGHT) a scripted auxiliary over the yaw alone
+(AuxiliaryLeaf over "dyaw", weight ORACLE_WEIGHT, std ORACLE_STD: it sets the yaw command)
+turns the hand to the nearest face-aligned yaw, read from the observation's object_yaw_in_hand,
+as fast as the action allows; written as fixed_weights_picking_yawed_oracle_yaw.json.
 """
 
 from __future__ import annotations
@@ -38,6 +44,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fixed_weights import policies as picking_policies  # noqa: E402
 
 TASK, ENV_ID, NAME = "picking_yawed", "hpc_drake/PickingYawed-v0", "fixed_weights_picking_yawed"
+ORACLE_WEIGHT, ORACLE_STD = 0.05, 0.01  # precision 500 on the yaw, against grasping's ~50-100
+
+
+def oracle_yaw_tree():
+    """The shipped reaching and grasping, the weights from outside, and the scripted yaw auxiliary."""
+    from dataclasses import replace
+
+    from hpc_drake.control.action_to_target import ROTATION_SCALE
+    from hpc_drake.hierarchy import tree_from_sources
+    from hpc_drake.systems.tree import AuxiliaryLeaf
+
+    yaw_slice = get_task(TASK).feature_slices["object_yaw_in_hand"]
+
+    def turn(obs):
+        cos4d, sin4d = np.asarray(obs)[yaw_slice]
+        d = np.arctan2(sin4d, cos4d) / 4.0  # the box's yaw in the hand, [-pi/4, pi/4)
+        # the action that turns the hand by d in one policy step, within tanh's range
+        return np.array([np.arctanh(np.clip(d / ROTATION_SCALE, -0.99, 0.99))]), np.array([ORACLE_STD])
+
+    node = tree_from_sources(TASK, None, "input")
+    return replace(node, auxiliary=AuxiliaryLeaf(TASK, turn, "scripted", action_names=("dyaw",)))
 
 
 def policies() -> dict:
@@ -58,22 +85,29 @@ def main() -> None:
     parser.add_argument("--json-dir", help="write the result (or this run's part) there")
     parser.add_argument("--parts-dir", help="write each policy's part here (parallel runs) / --merge reads them")
     parser.add_argument("--merge", action="store_true", help="join the parts of --parts-dir into --json-dir")
+    parser.add_argument("--oracle-yaw", action="store_true", help="beside a scripted auxiliary that turns the wrist")
     args = parser.parse_args()
     torch.set_num_threads(1)
     found = policies()
+    name_file = NAME + ("_oracle_yaw" if args.oracle_yaw else "")
+    if args.oracle_yaw:
+        found = {name: (lambda obs, policy=policy: np.append((1 - ORACLE_WEIGHT) * _normalised(policy(obs)),
+                                                             ORACLE_WEIGHT))
+                 for name, policy in found.items()}
     if args.merge:
         results = {}
         for name in found:
-            part = Path(args.parts_dir) / f"{NAME}.{name.replace(' ', '_')}.part.json"
+            part = Path(args.parts_dir) / f"{name_file}.{name.replace(' ', '_')}.part.json"
             if part.is_file():
                 results[name] = json.loads(part.read_text())["result"]
-        _write(args, results)
+        _write(args, results, name_file)
         return
     names = args.policies or list(found)
     unknown = sorted(set(names) - set(found))
     if unknown:
         raise SystemExit(f"unknown policies {unknown}; known: {list(found)}")
-    env = gym.make(ENV_ID, mode="meta", deterministic=True)
+    env = gym.make(ENV_ID, mode="meta", deterministic=True,
+                   **({"primitives": oracle_yaw_tree()} if args.oracle_yaw else {}))
     results = {}
     for name in names:
         result = evaluate_policy(env, found[name], args.episodes, DEFAULT_SEED,
@@ -85,18 +119,28 @@ def main() -> None:
               f"mean length {result['mean_length']:6.1f}", flush=True)
         results[name] = result
         if args.parts_dir:
-            write_json(Path(args.parts_dir) / f"{NAME}.{name.replace(' ', '_')}.part.json",
+            write_json(Path(args.parts_dir) / f"{name_file}.{name.replace(' ', '_')}.part.json",
                        {"policy": name, "result": result})
     env.close()
     if args.json_dir and not args.parts_dir:
-        _write(args, results)
+        _write(args, results, name_file)
 
 
-def _write(args, results: dict) -> None:
-    write_json(Path(args.json_dir) / f"{NAME}.json", {
+def _normalised(weights) -> np.ndarray:
+    weights = np.asarray(weights, float)
+    return weights / weights.sum() if weights.sum() > 0 else np.full(len(weights), 1.0 / len(weights))
+
+
+def _write(args, results: dict, name_file: str) -> None:
+    oracle = " --oracle-yaw" if args.oracle_yaw else ""
+    primitives = "the shipped reaching and grasping (training/checkpoints/)"
+    if args.oracle_yaw:
+        primitives += (f", and a scripted auxiliary over dyaw (weight {ORACLE_WEIGHT}, std {ORACLE_STD}) turning "
+                       "the hand to the nearest face-aligned yaw")
+    write_json(Path(args.json_dir) / f"{name_file}.json", {
         "task": TASK, "env_id": ENV_ID, "episodes": args.episodes, "seed": DEFAULT_SEED,
-        "primitives": "the shipped reaching and grasping (training/checkpoints/)",
-        "command": f"benchmarks/fixed_weights_yawed.py --episodes {args.episodes} --json-dir {args.json_dir} "
+        "primitives": primitives,
+        "command": f"benchmarks/fixed_weights_yawed.py --episodes {args.episodes} --json-dir {args.json_dir}{oracle} "
                    f"(here one process per policy, --policies NAME --parts-dir DIR, then --merge --parts-dir DIR)",
         "results": results, "platform": platform_record()})
 
