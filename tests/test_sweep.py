@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
 from hpc_drake.experiments import plot as sweep_plot
 from hpc_drake.experiments.sweep import TRIAL_DONE, run_sweep
@@ -409,5 +410,7 @@ def test_held_out_evaluates_each_finished_trial_once(straight_sweep, monkeypatch
     records = held_out.held_out([out], episodes=2, log=lambda line: None)
     assert len(records) == 4 and all(r["episodes"] == 2 and r["seed"] == held_out.HELD_OUT_SEED for r in records.values())
     assert all((Path(run) / held_out.HELD_OUT_FILE).is_file() for run in records)
+    # knife-edge episodes follow the float rounding of the CPU and libraries: the record says which
+    assert all(r["platform"]["torch"] == torch.__version__ and r["platform"]["cpu"] for r in records.values())
     monkeypatch.setattr(held_out, "evaluate_checkpoint", lambda *a: pytest.fail("evaluated again"))
     assert held_out.held_out([out], episodes=2, log=lambda line: None) == records

@@ -38,7 +38,7 @@ def evaluate_trial(run_dir: Path, episodes: int) -> dict:
             return saved
     result = evaluate_checkpoint(run_dir / WHICH, episodes, HELD_OUT_SEED)
     record = {"which": WHICH, **{k: result[k] for k in ("episodes", "seed", "success_rate", "mean_return",
-                                                        "mean_length")}}
+                                                        "mean_length", "platform")}}
     write_json(path, record)
     return record
 
