@@ -56,12 +56,12 @@ class Station:
 
     def reset(self, root_context, arm_q=None, finger_angle=None, box_pose=None,
               box_held: bool = False, destination=None, finger_command=None,
-              held_offset=(0.0, 0.0, 0.0)) -> None:
+              held_offset=(0.0, 0.0, 0.0), destination_yaw: float = 0.0) -> None:
         """Set the plant state and re-latch the controllers on it (after copying a default).
 
         arm_q (6,), finger_angle (scalar), box_pose ((p, R) or (p, yaw) or None = leave),
         box_held (place the box in the closed hand instead, `held_offset` (ee frame) off the
-        nominal grasp point), destination (3,) or None;
+        nominal grasp point), destination (3,) or None (turned `destination_yaw` about z);
         finger_command defaults to the finger angle (or to the holding command if box_held).
         The ActionToTarget target becomes the resulting ee pose and the OSC torques are
         recomputed, so the first step starts from rest with gravity compensated.
@@ -75,7 +75,7 @@ class Station:
         if box_pose is not None:
             wc.set_box_pose(pc, *box_pose)
         if destination is not None:
-            wc.set_destination(pc, destination)
+            wc.set_destination(pc, destination, destination_yaw)
         if box_held:
             hold = wc.set_box_held(pc, held_offset)
             finger_command = hold if finger_command is None else finger_command

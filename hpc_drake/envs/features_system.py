@@ -36,6 +36,7 @@ class TaskFeatures(LeafSystem):
         self._box_q = plant.GetPositionsFromArray(workcell.box, indices)[4:].astype(int)
         self._box_quaternion = plant.GetPositionsFromArray(workcell.box, indices)[:4].astype(int)
         self._destination_q = plant.GetPositionsFromArray(workcell.destination_instance, indices)[4:].astype(int)
+        self._destination_quaternion = plant.GetPositionsFromArray(workcell.destination_instance, indices)[:4].astype(int)
         self._finger_q = plant.GetPositionsFromArray(workcell.hand, indices).astype(int)
         self._box_v = (plant.num_positions()
                        + plant.GetVelocitiesFromArray(workcell.box, np.arange(plant.num_velocities()))[3:].astype(int))
@@ -80,7 +81,7 @@ class TaskFeatures(LeafSystem):
             object_position=x[self._box_q], object_velocity=x[self._box_v],
             destination=x[self._destination_q],
             reach_target_position=fixed_p, reach_target_rotation=fixed_R,
-            object_quaternion=x[self._box_quaternion])
+            object_quaternion=x[self._box_quaternion], destination_quaternion=x[self._destination_quaternion])
         reach_p, reach_R = self._task.reach_target(snap, fixed_p, fixed_R)
         snap.reach_target_position = np.asarray(reach_p, float)
         snap.reach_target_rotation = np.asarray(reach_R, float)

@@ -192,7 +192,7 @@ class HpcTaskEnv(gym.Env):
         self.station.reset(self.context, arm_q=q, finger_angle=start.finger_angle,
                            box_pose=None if start.box_held else (start.box_position, start.box_yaw),
                            box_held=start.box_held, held_offset=start.held_offset,
-                           destination=start.destination)
+                           destination=start.destination, destination_yaw=start.destination_yaw)
         self.features.set_reach_target(self._features_context, start.reach_target_position,
                                        start.reach_target_rotation)
         if self.controller is not None and not self.deterministic:

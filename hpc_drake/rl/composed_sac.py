@@ -48,7 +48,7 @@ the task's TaskNode and build_compound_controller adds it as one more PrimitiveS
 controller Diagram's deterministic action is this actor's tanh(mu) (tested to 1e-6).
 
 Scope: the fixed children are level-1 skills loaded from checkpoints (level-2 tasks: picking,
-placing, picking_yawed, pick_and_place_level1); a compound child (level 3) is not supported here.
+placing, picking_yawed, placing_yawed, pick_and_place_level1); a compound child (level 3) is not supported here.
 """
 
 from __future__ import annotations

@@ -148,11 +148,13 @@ class Workcell:
     def set_box_on_table(self, context, xy, yaw: float = 0.0) -> None:
         self.set_box_pose(context, [xy[0], xy[1], scene.BOX_REST_Z], yaw)
 
-    def set_destination(self, context, position) -> None:
+    def set_destination(self, context, position, yaw: float = 0.0) -> None:
+        """The destination marker at `position` (3,), turned `yaw` (rad) about world z."""
         p = np.asarray(position, float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"destination must be 3 finite numbers, got {position!r}")
-        self.plant.SetFreeBodyPose(context, self.destination_body, RigidTransform(p))
+        if p.shape != (3,) or not np.all(np.isfinite(p)) or not np.isfinite(yaw):
+            raise ValueError(f"destination must be 3 finite numbers and a finite yaw, got {position!r}, {yaw!r}")
+        self.plant.SetFreeBodyPose(context, self.destination_body,
+                                   RigidTransform(RotationMatrix.MakeZRotation(float(yaw)), p))
         self.plant.SetFreeBodySpatialVelocity(context, self.destination_body, _zero_velocity())
 
     def set_box_held(self, context, offset=(0.0, 0.0, 0.0)) -> float:

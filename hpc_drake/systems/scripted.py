@@ -322,6 +322,8 @@ SCRIPTED_META_POLICIES = {
     "pick_and_place_level1": ScriptedPickAndPlaceLevel1Meta,
     # picking's distance switch; the box's yaw is not among what it reads
     "picking_yawed": lambda: ScriptedPickingMeta(task="picking_yawed"),
+    # placing's xy switch; the destination's yaw is not among what it reads
+    "placing_yawed": lambda: ScriptedPlacingMeta(task="placing_yawed"),
 }
 
 

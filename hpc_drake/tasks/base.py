@@ -91,6 +91,7 @@ class EpisodeStart:
     reach_target_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     reach_target_rotation: np.ndarray = field(default_factory=lambda: R_DOWN.copy())
     box_yaw: float = 0.0  # rad about world z (ignored when box_held); every task but picking_yawed: 0
+    destination_yaw: float = 0.0  # rad about world z, of the destination marker; every task but placing_yawed: 0
 
 
 @dataclass

@@ -30,6 +30,8 @@ class Snapshot:
     reach_target_rotation: np.ndarray
     # the box's orientation, a unit quaternion [w, x, y, z] (the free body's state)
     object_quaternion: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    # the destination marker's orientation, the same way (yawed only in placing_yawed)
+    destination_quaternion: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
 
     def feature(self, name: str) -> np.ndarray:
         if name not in _FEATURE_VALUES:
@@ -49,6 +51,7 @@ _FEATURE_VALUES = {
     "destination": lambda s: s.destination,
     "reach_target_position": lambda s: s.reach_target_position,
     "object_yaw_in_hand": lambda s: _quarter_turn(box_yaw_in_hand(s)),
+    "object_yaw_to_destination": lambda s: _quarter_turn(box_yaw_to_destination(s)),
 }
 
 
@@ -66,7 +69,17 @@ def hand_yaw(ee_rotation) -> float:
 def box_yaw_in_hand(snap) -> float:
     """The box's yaw minus the hand's, wrapped to [-pi/4, pi/4): the square box looks the same
     every quarter turn, so this is how far the hand is turned from the nearest face-aligned grasp."""
-    delta = box_yaw(snap.object_quaternion) - hand_yaw(snap.ee_rotation)
+    return _wrap_quarter(box_yaw(snap.object_quaternion) - hand_yaw(snap.ee_rotation))
+
+
+def box_yaw_to_destination(snap) -> float:
+    """The box's yaw minus the destination's, wrapped to [-pi/4, pi/4) as box_yaw_in_hand: how
+    far the box is turned from the nearest yaw that fits the destination."""
+    return _wrap_quarter(box_yaw(snap.object_quaternion) - box_yaw(snap.destination_quaternion))
+
+
+def _wrap_quarter(delta: float) -> float:
+    """`delta` (rad) wrapped to [-pi/4, pi/4): the square box looks the same every quarter turn."""
     return float((delta + np.pi / 4) % (np.pi / 2) - np.pi / 4)
 
 

@@ -23,6 +23,9 @@ FEATURE_SIZES: dict[str, int] = {
     # not in Appendix B: the box's yaw relative to the hand's, d, as (cos 4d, sin 4d): continuous,
     # and the same for the four yaws of the square box that look alike (tasks.picking_yawed)
     "object_yaw_in_hand": 2,
+    # not in Appendix B either: the box's yaw relative to the destination's, the same way
+    # (tasks.placing_yawed)
+    "object_yaw_to_destination": 2,
 }
 
 # Feature name -> (low, high) for the observation space: orientations are unit columns,
@@ -38,6 +41,7 @@ FEATURE_BOUNDS: dict[str, tuple[float, float]] = {
     "reach_target_position": (-POSITION_BOUND, POSITION_BOUND),
     "reach_target_orientation": (-1.0, 1.0),
     "object_yaw_in_hand": (-1.0, 1.0),
+    "object_yaw_to_destination": (-1.0, 1.0),
 }
 
 ACTION_NAMES: tuple[str, ...] = ("dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper")
@@ -107,6 +111,10 @@ TASKS: dict[str, TaskSpec] = {
         # meta-policy and an auxiliary primitive (the children's sievers leave it out)
         TaskSpec("picking_yawed", 2, _COMMON + ("object_yaw_in_hand",) + _TARGET, ACTION_NAMES,
                  ("reaching", "grasping")),
+        # placing the box turned to a yawed destination (tasks.placing_yawed): the same for
+        # placing, its extra feature object_yaw_to_destination where picking_yawed has its own
+        TaskSpec("placing_yawed", 2, _COMMON + ("destination", "object_yaw_to_destination") + _TARGET,
+                 ACTION_NAMES, ("reaching", "releasing")),
     )
 }
 
