@@ -286,7 +286,7 @@ def _plot_first_episode(directory, module, metadata, env, seed: int, panels, pat
                                 panels[0][2], "share")]
             weights[f"{name}_precision_share"] = share
     outcome = {True: "success", False: "failure"}.get(info.get("is_success"), "ended")
-    plot_weight_panels(weights, panels, path, f"{_meta(metadata, 'task')} episode 0 (seed {seed}): {outcome}, "
+    plot_weight_panels(weights, panels, path, f"{_meta(metadata, 'task')}, the episode of seed {seed}: {outcome}, "
                        f"{steps} steps")
     print(f"  wrote {path}")
 
