@@ -43,7 +43,7 @@ import hpc_drake  # noqa: E402,F401
 from hpc_drake.envs import TASK_ENV_IDS  # noqa: E402
 from hpc_drake.rl.evaluate import evaluate_policy, platform_record, write_json  # noqa: E402
 from hpc_drake.rl.publish import DEFAULT_SEED  # noqa: E402
-from hpc_drake.tasks.spec import get_task  # noqa: E402
+from hpc_drake.tasks.spec import feature_indices, get_task  # noqa: E402
 
 import sys  # noqa: E402
 
@@ -84,8 +84,7 @@ def policies(task: str) -> dict:
     it varies (picking or placing), which read that task's features."""
     base = VARIANTS[task][0]
     yawed, plain = get_task(task), get_task(base)
-    keep = np.concatenate([np.arange(yawed.feature_slices[f].start, yawed.feature_slices[f].stop)
-                           for f in plain.features])
+    keep = feature_indices(yawed.features, plain.features)
     found = {}
     for name, policy in picking_policies(base).items():
         found[name] = (lambda obs, policy=policy: policy(np.asarray(obs)[keep]))

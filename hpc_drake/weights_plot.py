@@ -86,14 +86,12 @@ def precision_shares(node, observations, weights) -> dict[str, np.ndarray]:
     sum_i w_i / s_i^2 on each of the auxiliary's dims, for a TaskNode whose children are skills
     (GaussianLeaf) and which has an auxiliary; a policy not covering a dim has share 0.
     observations: the node's features per step; weights: the normalised weights per step."""
-    from hpc_drake.tasks.spec import action_indices, feature_slices, get_task
+    from hpc_drake.tasks.spec import action_indices, feature_indices, get_task
 
     if node.auxiliary is None or any(get_task(c.task).is_compound for c in node.children):
         raise ValueError(f"precision shares need a node over skills with an auxiliary; {node.task!r} is not one")
     spec = get_task(node.task)
-    slices = feature_slices(spec.features)
-    sieves = [np.concatenate([np.arange(slices[f].start, slices[f].stop) for f in get_task(c.task).features])
-              for c in node.children]
+    sieves = [feature_indices(spec.features, get_task(c.task).features) for c in node.children]
     covers = [action_indices(c.task, node.task) for c in node.children] + [node.auxiliary.action_indices]
     dims = node.auxiliary.action_indices
     shares = np.zeros((len(observations), len(covers), len(dims)))

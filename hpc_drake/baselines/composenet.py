@@ -34,7 +34,7 @@ import torch
 from torch import nn
 
 from hpc_drake.rl.networks import LOG_STD_MAX, LOG_STD_MIN, GaussianActor, ObservationNormalizer, mlp
-from hpc_drake.tasks.spec import FEATURE_SIZES, feature_slices
+from hpc_drake.tasks.spec import FEATURE_SIZES, feature_indices, feature_slices
 
 
 class SkillTrunk(nn.Module):
@@ -112,7 +112,7 @@ class ComposeNetActor(nn.Module):
             if missing:
                 raise ValueError(f"the {trunk.task} trunk reads {missing}, which the observation "
                                  f"{list(self.feature_names)} does not have")
-            index = np.concatenate([np.arange(slices[f].start, slices[f].stop) for f in trunk.features])
+            index = feature_indices(self.feature_names, trunk.features)
             # derived from the names, so not saved: the names in the metadata are the one record
             self.register_buffer(f"sieve_{k}", torch.as_tensor(index, dtype=torch.long), persistent=False)
         self.trunks = nn.ModuleList(trunks)

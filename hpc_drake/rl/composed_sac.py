@@ -64,7 +64,7 @@ from hpc_drake.checkpoints import AUXILIARY_NAME, default_checkpoint_dir, load_p
 from hpc_drake.composition import RULES, compose
 from hpc_drake.rl.networks import GaussianActor, WeightActor
 from hpc_drake.rl.sac import SAC, SACConfig
-from hpc_drake.tasks.spec import action_indices, action_subset_indices, feature_slices, get_task
+from hpc_drake.tasks.spec import action_indices, action_subset_indices, feature_indices, get_task
 
 
 @dataclass
@@ -135,11 +135,10 @@ class ComposedActor(nn.Module):
         primitives = list(primitives)
         if len(primitives) != len(spec.children):
             raise ValueError(f"{task!r} has {len(spec.children)} children, got {len(primitives)} primitives")
-        slices = feature_slices(spec.features)
         self.primitives = nn.ModuleList(primitives).requires_grad_(False)
         self._sieves = []
         for child, module in zip(spec.children, primitives):
-            index = np.concatenate([np.arange(slices[f].start, slices[f].stop) for f in get_task(child).features])
+            index = feature_indices(spec.features, get_task(child).features)
             if module.obs_dim != len(index) or module.act_dim != get_task(child).action_dim:
                 raise ValueError(f"the {child} primitive has obs_dim {module.obs_dim}, act_dim {module.act_dim}; "
                                  f"its task has {len(index)}, {get_task(child).action_dim}")

@@ -36,7 +36,7 @@ from pydrake.systems.primitives import MatrixGain
 from hpc_drake.composition import RULES, compose, compose_arrays
 from hpc_drake.control.action_to_target import POLICY_PERIOD  # noqa: F401  (the systems' default step)
 from hpc_drake.rl.inference import NumpyGaussianPolicy, numpy_policy
-from hpc_drake.tasks.spec import FEATURE_SIZES, feature_slices
+from hpc_drake.tasks.spec import FEATURE_SIZES, feature_indices, feature_slices
 
 
 def _input_tickets(system: LeafSystem, ports) -> set:
@@ -113,7 +113,7 @@ class StateSiever(Diagram):
             if f not in FEATURE_SIZES:
                 raise ValueError(f"StateSiever: unknown feature {f!r}")
         self.features_in, self.features_out = tuple(features_in), tuple(features_out)
-        index = np.concatenate([np.arange(slices_in[f].start, slices_in[f].stop) for f in features_out])
+        index = feature_indices(features_in, features_out)
         selection = np.zeros((len(index), sum(FEATURE_SIZES[f] for f in features_in)))
         selection[np.arange(len(index)), index] = 1.0
         builder = DiagramBuilder()

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 # Feature name -> size. Orientations use the continuous 6-D representation (the first two
 # columns of the rotation matrix, Zhou et al. 2019): no wrap-around jump anywhere, unlike
 # roll-pitch-yaw or a rotation vector, and no sign ambiguity, unlike a quaternion.
@@ -125,6 +127,13 @@ def get_task(name: str) -> TaskSpec:
         return TASKS[name]
     except KeyError:
         raise ValueError(f"unknown task {name!r}; known tasks: {list(TASKS)}") from None
+
+
+def feature_indices(features_in, features_out) -> np.ndarray:
+    """Where `features_out` (each a name of `features_in`) lie in an observation that lists
+    `features_in` in order: the index array a siever selects with."""
+    slices = feature_slices(tuple(features_in))
+    return np.concatenate([np.arange(slices[f].start, slices[f].stop) for f in features_out])
 
 
 def action_indices(child: str, parent: str) -> list[int]:
