@@ -102,6 +102,19 @@ class StepOutcome:
     info: dict = field(default_factory=dict)
 
 
+def require_within(outcome: StepOutcome, name: str, error: float, tolerance: float, failure: str,
+                   dense_reward: float) -> StepOutcome:
+    """A yawed variant's rule on top of its base task's outcome: `error` is recorded as
+    info[name]; a success with `error` beyond `tolerance` ends the episode without success
+    (reward 0, info["failure"] = failure); a step that goes on gets `dense_reward` added."""
+    outcome.info[name] = error
+    if outcome.success and error > tolerance:
+        return StepOutcome(0.0, True, False, {**outcome.info, "failure": failure})
+    if not outcome.terminated:
+        outcome.reward += dense_reward
+    return outcome
+
+
 class Task:
     """A task: its spec, time limit, reset distribution, reach-target rule, reward and success.
 

@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from hpc_drake.tasks.base import StepOutcome
+from hpc_drake.tasks.base import require_within
 from hpc_drake.tasks.features import box_yaw_in_hand
 from hpc_drake.tasks.picking import PickingTask
 from hpc_drake.tasks.spec import get_task
@@ -59,11 +59,6 @@ class PickingYawedTask(PickingTask):
         return start
 
     def evaluate(self, snap):
-        outcome = super().evaluate(snap)
         misalignment = abs(box_yaw_in_hand(snap))
-        outcome.info["misalignment"] = misalignment
-        if outcome.success and misalignment > ALIGN_TOLERANCE:
-            return StepOutcome(0.0, True, False, {**outcome.info, "failure": "misaligned grasp"})
-        if not outcome.terminated:
-            outcome.reward += float(self.dense_scale * ALIGN_WEIGHT * np.exp(-ALIGN_SCALE * misalignment))
-        return outcome
+        return require_within(super().evaluate(snap), "misalignment", misalignment, ALIGN_TOLERANCE, "misaligned grasp",
+                              float(self.dense_scale * ALIGN_WEIGHT * np.exp(-ALIGN_SCALE * misalignment)))

@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from hpc_drake.tasks.base import StepOutcome
+from hpc_drake.tasks.base import require_within
 from hpc_drake.tasks.features import box_yaw_to_destination
 from hpc_drake.tasks.placing import PlacingTask
 from hpc_drake.tasks.spec import get_task
@@ -60,11 +60,6 @@ class PlacingYawedTask(PlacingTask):
         return start
 
     def evaluate(self, snap):
-        outcome = super().evaluate(snap)
         misorientation = abs(box_yaw_to_destination(snap))
-        outcome.info["misorientation"] = misorientation
-        if outcome.success and misorientation > ALIGN_TOLERANCE:
-            return StepOutcome(0.0, True, False, {**outcome.info, "failure": "misoriented placement"})
-        if not outcome.terminated:
-            outcome.reward += float(ALIGN_WEIGHT * np.exp(-ALIGN_SCALE * misorientation))
-        return outcome
+        return require_within(super().evaluate(snap), "misorientation", misorientation, ALIGN_TOLERANCE,
+                              "misoriented placement", float(ALIGN_WEIGHT * np.exp(-ALIGN_SCALE * misorientation)))
