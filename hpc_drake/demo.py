@@ -51,7 +51,7 @@ class Episode:
     length: int  # policy steps
     duration: float  # simulated s
     picked: bool
-    outcome: str  # "placed", "drop", "time limit", "sim error: ..."
+    outcome: str  # "placed", the task's failure ("misplaced"), "time limit", "sim error: ..."
     weights: dict = field(default_factory=dict, repr=False)  # info key -> (length, 2), recorded episode only
 
 
@@ -134,24 +134,17 @@ def run(args) -> int:
 
 def run_episode(env, meta_policy_fn, index: int, seed: int, keep_weights: bool = False) -> Episode:
     """One deterministic episode; the env action = the top meta-policy's weights."""
-    obs, info = env.reset(seed=seed)
-    total, steps, done = 0.0, 0, False
-    weights = {key: [] for key, _, _ in WEIGHT_PANELS}
-    while not done:
-        obs, reward, terminated, truncated, info = env.step(meta_policy_fn(obs).astype(np.float32))
-        total, steps, done = total + float(reward), steps + 1, terminated or truncated
-        for key in weights:
-            weights[key].append(info[key])
-    if info.get("sim_error"):
-        outcome = f"sim error: {info['sim_error']}"
-    elif info["is_success"]:
-        outcome = "placed"
-    else:
-        outcome = info.get("failure") or ("time limit" if truncated else "ended")
+    from hpc_drake.rl.evaluate import episode_outcome
+    from hpc_drake.weights_plot import record_episode
+
+    recorded = record_episode(env, lambda obs: meta_policy_fn(obs).astype(np.float32), seed, WEIGHT_PANELS)
+    info = recorded.info
+    outcome = episode_outcome(info, recorded.truncated)
+    outcome = {"success": "placed", "sim error": f"sim error: {info.get('sim_error')}"}.get(outcome, outcome)
     period = env.unwrapped.station.policy_period
-    return Episode(index, seed, bool(info["is_success"]), round(total, 4), steps, round(steps * period, 3),
-                   bool(info.get("picked", False)), outcome,
-                   {k: np.array(v) for k, v in weights.items()} if keep_weights else {})
+    return Episode(index, seed, bool(info["is_success"]), round(recorded.episode_return, 4), recorded.steps,
+                   round(recorded.steps * period, 3), bool(info.get("picked", False)), outcome,
+                   recorded.weights if keep_weights else {})
 
 
 def summarize(episodes: list[Episode]) -> dict:

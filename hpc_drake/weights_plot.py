@@ -16,6 +16,8 @@ is in use.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from hpc_drake.control.action_to_target import POLICY_PERIOD
@@ -64,21 +66,33 @@ def plot_weight_panels(weights: dict, panels, path, title: str, period: float = 
     plt.close(fig)
 
 
-def record_weights(env, policy, seed: int, panels) -> tuple[dict, dict, int, np.ndarray]:
-    """Run one episode (reset with `seed`, action = policy(obs)); returns the weights of each
-    panel's info key per step, the last info, the number of steps and the observation each
-    step's action was chosen on."""
+@dataclass
+class RecordedEpisode:
+    """One episode of a meta-mode env, as `record_episode` ran it."""
+
+    weights: dict  # info key of each panel -> (steps, len(names)): the weights applied each step
+    info: dict  # the last step's info
+    steps: int
+    episode_return: float
+    truncated: bool  # ended by the time limit
+    observations: np.ndarray  # (steps, obs dim): the observation each step's action was chosen on
+
+
+def record_episode(env, policy, seed: int, panels) -> RecordedEpisode:
+    """Run one episode (reset with `seed`, action = policy(obs)), keeping the weights of each
+    panel's info key per step."""
     obs, info = env.reset(seed=seed)
     weights = {key: [] for key, *_ in panels}
     observations = []
-    steps, done = 0, False
+    steps, total, done, truncated = 0, 0.0, False, False
     while not done:
         observations.append(np.asarray(obs, float))
-        obs, _, terminated, truncated, info = env.step(policy(obs))
-        steps, done = steps + 1, terminated or truncated
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        steps, total, done = steps + 1, total + float(reward), terminated or truncated
         for key in weights:
             weights[key].append(info[key])
-    return {key: np.array(v) for key, v in weights.items()}, info, steps, np.array(observations)
+    return RecordedEpisode({key: np.array(v) for key, v in weights.items()}, info, steps, total, bool(truncated),
+                           np.array(observations))
 
 
 def precision_shares(node, observations, weights) -> dict[str, np.ndarray]:

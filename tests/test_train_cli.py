@@ -124,10 +124,24 @@ def test_exported_policy_evaluates_through_the_cli(config_path, tmp_path, capsys
     assert evaluate.run(_parse(evaluate, [run / "best", "--episodes", 2, "--seed", 3, "--json", out])) == 0
     result = json.loads(out.read_text())
     assert result["episodes"] == 2 and result["mean_length"] == 200 and result["success_rate"] is None
-    assert "mean return" in capsys.readouterr().out
+    assert result["outcomes"] == {"time limit": 2}  # Pendulum only ends at its 200-step limit
+    printed = capsys.readouterr().out
+    assert "mean return" in printed and "outcomes:      time limit 2" in printed
     # results replay bit for bit only on the same CPU and libraries: the JSON says which
     assert result["platform"]["numpy"] == np.__version__ and result["platform"]["torch"] == torch.__version__
     assert result["platform"]["cpu"]
+
+
+@pytest.mark.parametrize("info, truncated, label", [
+    ({"is_success": True}, False, "success"),
+    ({"is_success": False, "failure": "misplaced"}, False, "misplaced"),
+    ({"is_success": False}, True, "time limit"),
+    ({"is_success": False}, False, "ended"),
+    ({"is_success": False, "sim_error": "non-finite plant state"}, True, "sim error"),
+    ({}, True, "time limit"),  # an env without is_success (Pendulum)
+])
+def test_an_episode_outcome_names_how_it_ended(info, truncated, label):
+    assert evaluate.episode_outcome(info, truncated) == label
 
 
 def test_evaluation_seeds_are_disjoint_from_training_seeds():
@@ -355,6 +369,22 @@ def test_an_unknown_env_kwarg_is_one_line_before_any_env_is_made(tmp_path, capsy
     path.write_text(SMALL.replace('[env]\nid = "Pendulum-v1"', '[env]\nid = "Pendulum-v1"\neval_kwargs = { gravity = 9 }'))
     assert _train([path, "--out", tmp_path / "run2"]) == 2
     _one_line_error(capsys, "[env] eval_kwargs", "'gravity'")
+
+
+def test_an_unknown_env_id_is_one_line_and_leaves_no_run_directory(tmp_path, capsys):
+    """The env is made after the run directory is locked: a run that cannot start must not
+    leave a directory that looks like one (a sweep or a --resume would take it for a run)."""
+    path = tmp_path / "bad.toml"
+    path.write_text(SMALL.replace('id = "Pendulum-v1"', 'id = "hpc_drake/Nope-v0"'))
+    assert _train([path, "--out", tmp_path / "runs" / "run"]) == 2
+    _one_line_error(capsys, "hpc_drake/Nope-v0")
+    assert not (tmp_path / "runs" / "run").exists()
+    held = tmp_path / "held"  # a directory that was there before keeps what it holds
+    held.mkdir()
+    (held / "notes.txt").write_text("mine")
+    assert _train([path, "--out", held]) == 2
+    capsys.readouterr()
+    assert sorted(p.name for p in held.iterdir()) == ["notes.txt", "train.lock"]
 
 
 def test_meta_sac_on_a_flat_env_is_refused(tmp_path, capsys):

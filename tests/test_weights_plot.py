@@ -69,3 +69,22 @@ def test_evaluate_weights_plot_of_a_primitive_is_one_line_before_any_episode(tmp
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs a meta-policy checkpoint" in err and "primitive" in err, err
     assert not out.exists()
+
+
+def test_record_episode_is_the_evaluations_episode_with_its_weights(envs):
+    """The recorded episode is the one evaluate_policy runs on the same seed (same return and
+    length), and its weights are the env's normalised ones, one row per step."""
+    from hpc_drake.rl.evaluate import evaluate_policy
+
+    env = envs("hpc_drake/Picking-v0", mode="meta", primitives="scripted", deterministic=True)
+
+    def policy(obs):
+        return np.array([0.3, 0.7], np.float32)
+
+    recorded = weights_plot.record_episode(env, policy, 100000, weights_plot.weight_panels(env))
+    evaluated = evaluate_policy(env, policy, 1, 100000)
+    assert recorded.steps == evaluated["mean_length"] == len(recorded.observations)
+    assert recorded.episode_return == pytest.approx(evaluated["returns"][0], abs=1e-9)
+    assert recorded.weights["weights"].shape == (recorded.steps, 2)
+    np.testing.assert_allclose(recorded.weights["weights"], np.tile([0.3, 0.7], (recorded.steps, 1)), atol=1e-6)
+    assert recorded.truncated == (recorded.steps >= env.unwrapped.max_episode_steps and not recorded.info["is_success"])

@@ -32,7 +32,7 @@ from pathlib import Path
 
 from hpc_drake.experiments.sweep_config import Sweep, Trial, load_sweep
 from hpc_drake.rl.config import ConfigError, config_from_dict
-from hpc_drake.rl.trainer import CHECKPOINT_NAME, RESUMABLE_CHANGES
+from hpc_drake.rl.trainer import CHECKPOINT_NAME, config_differences
 
 TRIAL_DONE = "trial.json"
 LOOPBACK_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
@@ -64,16 +64,13 @@ def check_resumable(sweep: Sweep, trial: Trial, out_dir: Path) -> None:
         return
     saved = json.loads(recorded.read_text())
     current = sweep.trial_config(trial, out_dir).to_dict()
-    for table in ("env", "algo", "train"):
-        for key in sorted(set(saved.get(table, {})) | set(current[table])):
-            if table == "train" and key in RESUMABLE_CHANGES:
-                continue
-            if saved.get(table, {}).get(key) != current[table].get(key):
-                raise ConfigError(
-                    f"{sweep.path}: trial {trial.key} in {out_dir} was started with [{table}] {key} = "
-                    f"{saved.get(table, {}).get(key)!r}, the sweep now says {current[table].get(key)!r}; "
-                    "use another --out or restore the sweep file"
-                )
+    diffs = config_differences(saved, current)
+    if diffs:
+        table, key, before, now = diffs[0]
+        raise ConfigError(
+            f"{sweep.path}: trial {trial.key} in {out_dir} was started with [{table}] {key} = {before!r}, "
+            f"the sweep now says {now!r}; use another --out or restore the sweep file"
+        )
 
 
 def run_trial(spec: dict) -> dict:

@@ -26,18 +26,32 @@ from hpc_drake.rl.envutil import ActionMap, describe_env, make_env, policy_fn
 HELD_OUT_SEEDS = 2**30  # evaluation seeds live below, training seeds at or above
 
 
+def episode_outcome(info: dict, truncated: bool) -> str:
+    """How an episode ended, from its last info: "success", "sim error", the task's failure
+    (info["failure"], e.g. "misplaced"), "time limit", or "ended" (terminated, none of those)."""
+    if info.get("sim_error"):
+        return "sim error"
+    if info.get("is_success"):
+        return "success"
+    if info.get("failure"):
+        return str(info["failure"])
+    return "time limit" if truncated else "ended"
+
+
 def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> dict:
     """Run `episodes` episodes with action = policy(obs); episode k resets with seed + k.
 
     Returns episodes, seed, success_rate (None if the env reports no info["is_success"]),
-    mean/std return, mean length, and the per-episode returns. on_episode(k, return, length,
-    info), if given, is called after each episode (progress lines).
+    mean/std return, mean length, how many episodes ended each way (outcomes: episode_outcome's
+    labels), and the per-episode returns. on_episode(k, return, length, info), if given, is
+    called after each episode (progress lines).
     """
     check_episodes_and_seed(episodes, seed)
     returns, lengths, successes, sim_errors = [], [], [], 0
+    outcomes: dict[str, int] = {}
     for k in range(episodes):
         obs, info = env.reset(seed=seed + k)
-        total, length, done = 0.0, 0, False
+        total, length, done, truncated = 0.0, 0, False, False
         while not done:
             obs, reward, terminated, truncated, info = env.step(policy(obs))
             total += float(reward)
@@ -46,6 +60,8 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
         returns.append(total)
         lengths.append(length)
         sim_errors += bool(info.get("sim_error"))
+        outcome = episode_outcome(info, bool(truncated))
+        outcomes[outcome] = outcomes.get(outcome, 0) + 1
         if "is_success" in info:
             successes.append(float(bool(info["is_success"])))
         if on_episode is not None:
@@ -58,6 +74,7 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
         "std_return": float(np.std(returns)),
         "mean_length": float(np.mean(lengths)),
         "sim_errors": sim_errors,
+        "outcomes": dict(sorted(outcomes.items(), key=lambda item: (-item[1], item[0]))),
         "returns": [float(r) for r in returns],
     }
 
@@ -248,6 +265,7 @@ def run(args) -> int:
     print(f"  success rate:  {'n/a' if success is None else f'{success:.3f}'}")
     print(f"  mean return:   {result['mean_return']:.3f} (std {result['std_return']:.3f})")
     print(f"  mean length:   {result['mean_length']:.1f}")
+    print("  outcomes:      " + ", ".join(f"{label} {count}" for label, count in result["outcomes"].items()))
     if args.json:
         try:
             write_json(args.json, result)
@@ -272,22 +290,22 @@ def _weight_panels(directory, metadata, env):
 
 def _plot_first_episode(directory, module, metadata, env, seed: int, panels, path) -> None:
     """Episode 0 (deterministic: the same episode as the evaluation's first), its weights plotted."""
-    from hpc_drake.weights_plot import plot_weight_panels, record_weights
+    from hpc_drake.weights_plot import plot_weight_panels, record_episode
 
     kind = _meta(metadata, "kind")
-    weights, info, steps, observations = record_weights(
-        env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, panels)
+    episode = record_episode(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, panels)
+    weights = episode.weights
     if "auxiliary" in metadata:  # when the auxiliary sets its dims: its share of eq. (2)'s precision
         from hpc_drake.weights_plot import precision_shares
 
         node = _auxiliary_env_kwargs(directory, metadata, {})["primitives"]
-        for name, share in precision_shares(node, observations, weights["weights"]).items():
+        for name, share in precision_shares(node, episode.observations, weights["weights"]).items():
             panels = [*panels, (f"{name}_precision_share", f"share of the {name} command (w_i / s_i^2, eq. 2)",
                                 panels[0][2], "share")]
             weights[f"{name}_precision_share"] = share
-    outcome = {True: "success", False: "failure"}.get(info.get("is_success"), "ended")
+    outcome = {True: "success", False: "failure"}.get(episode.info.get("is_success"), "ended")
     plot_weight_panels(weights, panels, path, f"{_meta(metadata, 'task')}, the episode of seed {seed}: {outcome}, "
-                       f"{steps} steps")
+                       f"{episode.steps} steps")
     print(f"  wrote {path}")
 
 

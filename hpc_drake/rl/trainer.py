@@ -56,6 +56,21 @@ LOCK_NAME = "train.lock"
 RESUMABLE_CHANGES = {"total_steps", "out_dir", "progress", "tensorboard", "eval_every", "checkpoint_every"}
 
 
+def config_differences(saved: dict, current: dict) -> list[tuple[str, str, object, object]]:
+    """(table, key, saved value, current value) for every field of [env], [algo] and [train]
+    where a run's saved config and the one it would resume with differ, beyond
+    RESUMABLE_CHANGES (what a resumed run may change without becoming another run)."""
+    diffs = []
+    for table in ("env", "algo", "train"):
+        before, now = saved.get(table, {}), current[table]
+        for key in sorted(set(before) | set(now)):
+            if table == "train" and key in RESUMABLE_CHANGES:
+                continue
+            if before.get(key) != now.get(key):
+                diffs.append((table, key, before.get(key), now.get(key)))
+    return diffs
+
+
 def train_episode_seed(seed: int, episode: int) -> int:
     """Env reset seed of training episode `episode`: in [2**30, 2**31), never an eval seed."""
     state = np.random.SeedSequence([seed, episode]).generate_state(1)[0]
@@ -140,6 +155,13 @@ class RunLock:
             self._file.close()
 
 
+def _remove_if_empty(directory: Path) -> None:
+    try:
+        directory.rmdir()
+    except OSError:  # not empty: something else was written there
+        pass
+
+
 def read_training_checkpoint(path: Path) -> dict:
     """The saved training state, or CheckpointError naming the file (empty, cut short by a
     crash, not ours, or of another format)."""
@@ -178,6 +200,7 @@ class Trainer:
         check_config(config)
         self._check_run_dir(resume, overwrite)
         self.env = self.eval_env = None
+        created = not self.out_dir.exists()
         self._lock = RunLock(self.out_dir)
         try:
             self._check_run_dir(resume, overwrite)  # again: another process may have ended meanwhile
@@ -187,6 +210,9 @@ class Trainer:
             self._setup(saved)
         except BaseException:
             self.close()
+            if created:  # a run that could not start leaves no directory behind to be taken for one
+                self._lock.path.unlink(missing_ok=True)
+                _remove_if_empty(self.out_dir)
             raise
 
     def _check_run_dir(self, resume: bool, overwrite: bool) -> None:
@@ -501,18 +527,13 @@ class Trainer:
 
     def _check_same_config(self, saved: dict) -> None:
         current = self.config.to_dict()
-        diffs = []
         if not isinstance(saved, dict) or not all(isinstance(saved.get(t), dict) for t in ("env", "algo", "train")):
             from hpc_drake.checkpoints import CheckpointError
 
             raise CheckpointError(f"{self.checkpoint_path}: its saved config is not a config; start anew with "
                                   "--overwrite")
-        for table in ("env", "algo", "train"):
-            for key in sorted(set(saved[table]) | set(current[table])):
-                if table == "train" and key in RESUMABLE_CHANGES:
-                    continue
-                if saved[table].get(key) != current[table].get(key):
-                    diffs.append(f"[{table}] {key}: checkpoint {saved[table].get(key)!r}, config {current[table].get(key)!r}")
+        diffs = [f"[{table}] {key}: checkpoint {before!r}, config {now!r}"
+                 for table, key, before, now in config_differences(saved, current)]
         if diffs:
             raise ConfigError(f"{self.config.path}: does not match the checkpoint {self.checkpoint_path}: " + "; ".join(diffs))
 

@@ -67,7 +67,7 @@ class PickAndPlaceTask(Task):
         if self.picked and placed(snap):
             return StepOutcome(reward + self.success_reward(), True, True, info)
         if self.picked and misplaced(snap):
-            info["failure"] = "drop"
+            info["failure"] = "misplaced"  # let go and at rest off the destination (or off the table)
             return StepOutcome(reward + self.failure_penalty, True, False, info)
         return StepOutcome(reward, False, False, info)
 

@@ -1,0 +1,152 @@
+"""Where a policy lets go of the box, and where the box comes to rest: why a place fails.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/release_errors.py [CHECKPOINT]
+        [--episodes 100] [--seed 300000] [--json PATH]
+
+Runs an exported policy (default: the shipped pick-and-place meta-policy) deterministically, as
+`hpc-drake evaluate` does, on the diagnostic seeds 300000.. (neither selection nor held-out
+seeds), and reads the world after every policy step. The let-go is the last step at which the
+hand lost touch of the box. Printed: the outcomes, then, for successful and failed episodes
+apart, the medians of the box's xy distance to the destination when let go and at the end,
+its height above its resting height and its horizontal speed when let go, and the hand's
+speed then; then every failed episode. Places fail on releasing's tolerance (the box at rest
+within tasks.releasing.SUCCESS_XY of the destination): whether a failure is a box let go in
+the wrong place or one let go in the right place that slides or tips out of it tells which
+part of the hierarchy to change.
+
+--hold-while-faster-than V asks whether letting go while the hand moves is the cause: the
+composed gripper command is kept from opening (clamped at 0, the finger command holds) while
+the box is in the hand, within HOLD_RADIUS of the destination (xy), above its resting height,
+and the hand moved faster than V m/s over the last step. It wraps the top ActionSquash's
+deterministic output in this process only (a probe, not a controller the project ships).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from hpc_drake.rl.envutil import ActionMap, policy_fn  # noqa: E402
+from hpc_drake.rl.evaluate import episode_outcome, load_checkpoint_and_env, write_json  # noqa: E402
+from hpc_drake.robot import scene  # noqa: E402
+from hpc_drake.tasks.releasing import SUCCESS_XY  # noqa: E402
+
+DIAGNOSTIC_SEED = 300_000
+HOLD_RADIUS = 0.06  # m: --hold-while-faster-than acts near the destination only (not during the pick)
+_HOLD = {"on": False}
+FIELDS = ("xy_at_let_go", "xy_at_end", "height_at_let_go", "box_xy_speed_at_let_go", "hand_speed_at_let_go")
+
+
+def install_gripper_hold() -> None:
+    """While _HOLD["on"], the top ActionSquash's gripper command does not open (see the doc)."""
+    from hpc_drake.systems import blocks
+
+    calc = blocks.ActionSquash._calc_mean
+
+    def held(self, context, output):
+        calc(self, context, output)
+        if _HOLD["on"] and output.GetAtIndex(self.action_dim - 1) < 0:
+            output.SetAtIndex(self.action_dim - 1, 0.0)
+
+    blocks.ActionSquash._calc_mean = held
+
+
+def run_episode(env, policy, seed: int, hold_speed: float | None = None) -> dict:
+    base = env.unwrapped
+    period = base.station.policy_period
+
+    def snapshot():
+        return base._snapshot_port.Eval(base._features_context)
+
+    obs, _ = env.reset(seed=seed)
+    snap = snapshot()
+    touching, let_go, steps, done, truncated, info = bool(snap.touch), None, 0, False, False, {}
+    previous_ee, hand_speed = np.array(snap.ee_position), 0.0
+    while not done:
+        if hold_speed is not None:
+            _HOLD["on"] = bool(snap.touch and hand_speed > hold_speed and snap.object_position[2] > scene.BOX_REST_Z
+                               and np.linalg.norm(snap.object_position[:2] - snap.destination[:2]) < HOLD_RADIUS)
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        steps, done = steps + 1, terminated or truncated
+        snap = snapshot()
+        hand_speed = float(np.linalg.norm(snap.ee_position - previous_ee) / period)
+        if touching and not snap.touch:
+            let_go = {
+                "step": steps,
+                "xy_at_let_go": float(np.linalg.norm(snap.object_position[:2] - snap.destination[:2])),
+                "height_at_let_go": float(snap.object_position[2] - scene.BOX_REST_Z),
+                "box_xy_speed_at_let_go": float(np.linalg.norm(snap.object_velocity[:2])),
+                "hand_speed_at_let_go": hand_speed,
+            }
+        touching, previous_ee = bool(snap.touch), np.array(snap.ee_position)
+    record = {"seed": seed, "steps": steps, "outcome": episode_outcome(info, bool(truncated)),
+              "xy_at_end": float(np.linalg.norm(snap.object_position[:2] - snap.destination[:2])),
+              "let_go_step": None}
+    if let_go is not None:
+        record["let_go_step"] = let_go.pop("step")
+        record.update(let_go)
+    return record
+
+
+def medians(records) -> dict:
+    return {f: float(np.median([r[f] for r in records if f in r])) if any(f in r for r in records) else None
+            for f in FIELDS}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint", nargs="?", default="training/checkpoints/pick_and_place")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=DIAGNOSTIC_SEED)
+    parser.add_argument("--json", help="write the episodes and medians here")
+    parser.add_argument("--hold-while-faster-than", type=float, metavar="V", dest="hold_speed",
+                        help="keep the gripper from opening near the destination while the hand moves faster (m/s)")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.hold_speed is not None:
+        if not args.hold_speed >= 0:
+            parser.error(f"--hold-while-faster-than must be >= 0 m/s, got {args.hold_speed}")
+        install_gripper_hold()
+    module, metadata, env = load_checkpoint_and_env(args.checkpoint)
+    policy = policy_fn(module, metadata["kind"], ActionMap(env.action_space, metadata["kind"]))
+    try:
+        records = [run_episode(env, policy, args.seed + k, args.hold_speed) for k in range(args.episodes)]
+    finally:
+        env.close()
+    outcomes: dict[str, int] = {}
+    for r in records:
+        outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+    groups = {"success": [r for r in records if r["outcome"] == "success"],
+              "failure": [r for r in records if r["outcome"] != "success"]}
+    summary = {name: {"episodes": len(group), **medians(group)} for name, group in groups.items()}
+    held = "" if args.hold_speed is None else f", the gripper held near the destination above {args.hold_speed} m/s"
+    print(f"{args.checkpoint}: {args.episodes} deterministic episodes, seeds {args.seed}..{args.seed + args.episodes - 1}{held}")
+    print("outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items(), key=lambda t: -t[1])))
+    print(f"success tolerance: the box at rest within {SUCCESS_XY * 100:.1f} cm of the destination (xy)")
+    print("medians    | episodes | xy let go (cm) | xy end (cm) | height let go (cm) | box xy speed (m/s) | hand speed (m/s)")
+    for name, s in summary.items():
+        if s["episodes"]:
+            cells = [f"{s[f] * 100:.1f}" if s[f] is not None and f.startswith(("xy", "height")) else
+                     (f"{s[f]:.3f}" if s[f] is not None else "-") for f in FIELDS]
+            print(f"{name:10s} | {s['episodes']:8d} | " + " | ".join(cells))
+    for r in groups["failure"]:
+        detail = ", ".join(f"{f} {r[f]:.3f}" for f in FIELDS if f in r)
+        print(f"  seed {r['seed']}: {r['outcome']} after {r['steps']} steps, let go at step {r['let_go_step']}: {detail}")
+    if args.json:
+        write_json(args.json, {"checkpoint": args.checkpoint, "episodes": args.episodes, "seed": args.seed,
+                               "hold_while_faster_than": args.hold_speed,
+                               "outcomes": outcomes, "medians": summary, "records": records,
+                               "run": "benchmarks/release_errors.py " + " ".join(sys.argv[1:])})
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
