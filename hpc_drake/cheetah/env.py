@@ -29,7 +29,7 @@ from pydrake.systems.primitives import MatrixGain
 from hpc_drake.cheetah import tasks
 from hpc_drake.cheetah.model import DEFAULT_TIME_STEP, JOINT_NAMES, add_half_cheetah
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as cheetah.env.MODES)
-from hpc_drake.humanoid.model import DEFAULT_CONTACT_APPROXIMATION
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 
 OBSERVATION_NAMES = tuple(f"{j}_position" for j in JOINT_NAMES[1:]) + tuple(f"{j}_velocity" for j in JOINT_NAMES)
 OBSERVATION_DIM = len(OBSERVATION_NAMES)  # 17

@@ -45,8 +45,9 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.primitives import Gain
 
 from hpc_drake.humanoid.mjcf import MJCF_DENSITY_DEFAULT, MjcfModel, gymnasium_xml_path, read_mjcf
-from hpc_drake.humanoid.model import (DEFAULT_CONTACT_APPROXIMATION, add_mjcf_plant, contact_properties,
-                                      finish_mjcf_plant, parse_mjcf, remove_parsed_actuators)
+from hpc_drake.humanoid.model import (add_mjcf_plant, contact_properties, finish_mjcf_plant, parse_mjcf,
+                                      remove_parsed_actuators)
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 
 XML_NAME = "half_cheetah.xml"
 MODEL_NAME = "cheetah"

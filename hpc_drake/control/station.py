@@ -24,6 +24,7 @@ from hpc_drake.control.action_to_target import POLICY_PERIOD, ActionToTarget, po
 from hpc_drake.control.ee_pose import EndEffectorPose
 from hpc_drake.control.gripper import make_gripper
 from hpc_drake.control.osc import OperationalSpaceController, OscGains
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 from hpc_drake.robot.model import make_control_plant
 from hpc_drake.robot.workcell import DEFAULT_TIME_STEP, Workcell, make_workcell
 
@@ -93,7 +94,8 @@ class Station:
 def add_station(builder: DiagramBuilder, time_step: float = DEFAULT_TIME_STEP,
                 controller_period: float = DEFAULT_CONTROLLER_PERIOD, action_size: int = 7,
                 policy_period: float = POLICY_PERIOD, gripper_substeps: int | None = None,
-                gains: OscGains = OscGains(), contact_approximation: str = "lagged") -> Station:
+                gains: OscGains = OscGains(),
+                contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> Station:
     """Add the workcell and its controllers to `builder`; returns handles (see module doc)."""
     if controller_period < time_step - 1e-12:
         raise ValueError(f"controller_period ({controller_period}) must be >= the plant time_step ({time_step})")

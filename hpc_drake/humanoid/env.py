@@ -25,7 +25,8 @@ import numpy as np
 
 from hpc_drake.humanoid import tasks
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as humanoid.env.MODES)
-from hpc_drake.humanoid.model import DEFAULT_CONTACT_APPROXIMATION, DEFAULT_TIME_STEP, add_humanoid, initial_positions
+from hpc_drake.humanoid.model import DEFAULT_TIME_STEP, add_humanoid, initial_positions
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 from hpc_drake.humanoid.observation import (OBSERVATION_DIM, HumanoidObservation, drake_to_mujoco, mujoco_to_drake,
                                             observation_slices)
 from hpc_drake.humanoid.primitives import PLACEHOLDER_SEEDS

@@ -74,18 +74,13 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import (
-    AddMultibodyPlantSceneGraph,
-    ContactModel,
-    CoulombFriction,
-    DiscreteContactApproximation,
-    MultibodyPlant,
-)
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, ModelInstanceIndex, RevoluteJoint, RevoluteSpring
 from pydrake.systems.primitives import Gain
 
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION, add_point_contact_plant
 from hpc_drake.humanoid.mjcf import HumanoidMjcf, humanoid_xml_path, read_humanoid_mjcf
 
 # The plant step, chosen by measurement (benchmarks/humanoid_step.py: a zero-torque collapse
@@ -98,12 +93,6 @@ from hpc_drake.humanoid.mjcf import HumanoidMjcf, humanoid_xml_path, read_humano
 # the 15 ms policy step (Humanoid-v5's 3 ms x frame_skip 5) into 3 plant steps. The lagged
 # approximation penetrated less than SAP's (relaxation time 0.01 s: 10-23 mm) at the same cost.
 DEFAULT_TIME_STEP = 0.005  # s
-CONTACT_APPROXIMATIONS = {
-    "lagged": DiscreteContactApproximation.kLagged,
-    "sap": DiscreteContactApproximation.kSap,
-    "similar": DiscreteContactApproximation.kSimilar,
-}
-DEFAULT_CONTACT_APPROXIMATION = "lagged"
 # Point contact: standing, each foot sphere carries about 21 kg and sinks about 1 mm at this
 # stiffness. Damping: a Hunt-Crossley dissipation (lagged, similar) or a relaxation time (sap),
 # each about 2000 N s/m at that 1 mm, about half the critical damping of 21 kg on the spring.
@@ -188,17 +177,8 @@ def add_humanoid(builder, time_step: float = DEFAULT_TIME_STEP,
 def add_mjcf_plant(builder, time_step: float, contact_approximation: str) -> tuple[MultibodyPlant, SceneGraph]:
     """The empty plant + SceneGraph every Gymnasium MJCF model starts from (the humanoid's and
     the half-cheetah's, hpc_drake.cheetah.model): discrete at `time_step`, point contact under
-    the SAP-family `contact_approximation` (one of CONTACT_APPROXIMATIONS; never TAMSI)."""
-    if contact_approximation not in CONTACT_APPROXIMATIONS:
-        raise ValueError(f"contact_approximation must be one of {sorted(CONTACT_APPROXIMATIONS)}, "
-                         f"got {contact_approximation!r}")
-    if not time_step > 0:
-        raise ValueError(f"time_step must be > 0 (a discrete plant), got {time_step!r}")
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    plant.set_name("plant")
-    scene_graph.set_name("scene_graph")
-    plant.set_discrete_contact_approximation(CONTACT_APPROXIMATIONS[contact_approximation])
-    plant.set_contact_model(ContactModel.kPoint)
+    the SAP-family `contact_approximation` (one of point_contact.CONTACT_APPROXIMATIONS; never TAMSI)."""
+    plant, scene_graph = add_point_contact_plant(builder, time_step, contact_approximation)
     return plant, scene_graph
 
 

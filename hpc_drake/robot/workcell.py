@@ -18,16 +18,11 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import (
-    AddMultibodyPlantSceneGraph,
-    ContactModel,
-    CoulombFriction,
-    DiscreteContactApproximation,
-    MultibodyPlant,
-)
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
 from pydrake.geometry import SceneGraph
 
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION, add_point_contact_plant
 from hpc_drake.robot import scene
 from hpc_drake.robot.grasp import FINGER_CONTACT_ANGLE, GRASP_POINT_IN_EE
 from hpc_drake.robot.model import (
@@ -42,11 +37,6 @@ from hpc_drake.robot.model import (
 # at 2-2.5 ms and tracking is the same, at less than half the cost (benchmarks/sim_speed.py:
 # plant alone ~1.1 ms vs ~2.0 ms (2.5 ms step) and ~2.5 ms (2 ms step) per 50 ms simulated).
 DEFAULT_TIME_STEP = 0.005  # s
-CONTACT_APPROXIMATIONS = {
-    "lagged": DiscreteContactApproximation.kLagged,
-    "sap": DiscreteContactApproximation.kSap,
-    "similar": DiscreteContactApproximation.kSimilar,
-}
 # Corner spheres carry the box's contact with the table: point contact gives one point per
 # geometry pair, so a box-on-box contact rocks; four+ corner points rest flat and cheaply.
 BOX_CORNER_RADIUS = 0.002
@@ -196,22 +186,13 @@ def _friction(mu: float) -> ProximityProperties:
 
 
 def make_workcell(builder, time_step: float = DEFAULT_TIME_STEP,
-                  contact_approximation: str = "lagged") -> Workcell:
+                  contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> Workcell:
     """Add the workcell's MultibodyPlant + SceneGraph to `builder` (finalized plant).
 
     Contact: point contact (cheap; hydroelastic is not needed for a rigid 17 g box) solved by
     a SAP-family discrete approximation (`lagged` by default; `sap`, `similar`). Never TAMSI.
     """
-    if contact_approximation not in CONTACT_APPROXIMATIONS:
-        raise ValueError(f"contact_approximation must be one of {sorted(CONTACT_APPROXIMATIONS)}, "
-                         f"got {contact_approximation!r}")
-    if not time_step > 0:
-        raise ValueError(f"time_step must be > 0 (a discrete plant), got {time_step}")
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    plant.set_name("plant")
-    scene_graph.set_name("scene_graph")
-    plant.set_discrete_contact_approximation(CONTACT_APPROXIMATIONS[contact_approximation])
-    plant.set_contact_model(ContactModel.kPoint)
+    plant, scene_graph = add_point_contact_plant(builder, time_step, contact_approximation)
 
     arm, hand = add_jaco2(plant, RigidTransform(scene.ROBOT_BASE_XYZ))
 
