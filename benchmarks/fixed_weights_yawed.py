@@ -23,7 +23,10 @@ as fast as the action allows; written as fixed_weights_picking_yawed_oracle_yaw.
 policies of benchmarks/fixed_weights.py on hpc_drake/PlacingYawed-v0 over the shipped reaching
 and releasing, written as fixed_weights_placing_yawed[_oracle_yaw].json. There the box turns
 with the hand, so the oracle turns it by the destination's yaw minus the box's, read from
-object_yaw_to_destination (the negative of the feature's angle).
+object_yaw_to_destination (the negative of the feature's angle). With --oracle-yaw one more
+policy, "hold until turned", asks whether the turn is done too late: all weight on the first
+child (reaching: it carries or approaches, the gripper untouched) until the yaw error is within
+HOLD_TOLERANCE, then the scripted meta-policy.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ from fixed_weights import policies as picking_policies  # noqa: E402
 VARIANTS = {"picking_yawed": ("picking", "object_yaw_in_hand", 1.0),
             "placing_yawed": ("placing", "object_yaw_to_destination", -1.0)}
 ORACLE_WEIGHT, ORACLE_STD = 0.05, 0.01  # precision 500 on the yaw, against grasping's ~50-100
+HOLD_TOLERANCE = 0.1  # rad: "hold until turned" hands over within half placing_yawed's 0.2 rad
 
 
 def oracle_yaw_tree(task: str):
@@ -77,6 +81,19 @@ def oracle_yaw_tree(task: str):
 
     node = tree_from_sources(task, None, "input")
     return replace(node, auxiliary=AuxiliaryLeaf(task, turn, "scripted", action_names=("dyaw",)))
+
+
+def yaw_error(task: str, obs) -> float:
+    """|the turn to alignment| (rad) from the observation's yaw feature (cos 4d, sin 4d)."""
+    cos4d, sin4d = np.asarray(obs)[get_task(task).feature_slices[VARIANTS[task][1]]]
+    return abs(float(np.arctan2(sin4d, cos4d)) / 4.0)
+
+
+def hold_until_turned(task: str, then):
+    """All weight on the first child until the yaw error is within HOLD_TOLERANCE, then `then`."""
+    def policy(obs):
+        return np.array([1.0, 0.0]) if yaw_error(task, obs) > HOLD_TOLERANCE else then(obs)
+    return policy
 
 
 def policies(task: str) -> dict:
@@ -105,6 +122,7 @@ def main() -> None:
     found = policies(args.task)
     name_file = f"fixed_weights_{args.task}" + ("_oracle_yaw" if args.oracle_yaw else "")
     if args.oracle_yaw:
+        found["hold until turned"] = hold_until_turned(args.task, found["scripted meta-policy"])
         found = {name: (lambda obs, policy=policy: np.append((1 - ORACLE_WEIGHT) * _normalised(policy(obs)),
                                                              ORACLE_WEIGHT))
                  for name, policy in found.items()}
@@ -157,8 +175,9 @@ def _write(args, results: dict, name_file: str) -> None:
     write_json(Path(args.json_dir) / f"{name_file}.json", {
         "task": args.task, "env_id": TASK_ENV_IDS[args.task], "episodes": args.episodes, "seed": DEFAULT_SEED,
         "primitives": primitives,
-        "command": f"benchmarks/fixed_weights_yawed.py --episodes {args.episodes} --json-dir {args.json_dir}{oracle}{task} "
-                   f"(here one process per policy, --policies NAME --parts-dir DIR, then --merge --parts-dir DIR)",
+        "command": f"benchmarks/fixed_weights_yawed.py --episodes {args.episodes} --json-dir {args.json_dir}{oracle}{task}"
+                   + (" (here one process per policy, --policies NAME --parts-dir DIR, then --merge --parts-dir DIR)"
+                      if args.merge else ""),
         "results": results, "platform": platform_record()})
 
 

@@ -129,7 +129,7 @@ def test_exported_policy_evaluates_through_the_cli(config_path, tmp_path, capsys
     assert "mean return" in printed and "outcomes:      time limit 2" in printed
     # results replay bit for bit only on the same CPU and libraries: the JSON says which
     assert result["platform"]["numpy"] == np.__version__ and result["platform"]["torch"] == torch.__version__
-    assert result["platform"]["cpu"]
+    assert result["platform"]["cpu"] and isinstance(result["platform"]["simd"], list)
 
 
 @pytest.mark.parametrize("info, truncated, label", [

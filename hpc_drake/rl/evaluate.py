@@ -24,6 +24,7 @@ from hpc_drake.rl.config import check_env_kwargs
 from hpc_drake.rl.envutil import ActionMap, describe_env, make_env, policy_fn
 
 HELD_OUT_SEEDS = 2**30  # evaluation seeds live below, training seeds at or above
+SIMD_FLAG_PREFIXES = ("sse4", "avx", "fma", "amx")  # the CPU flags a platform record keeps
 
 
 def episode_outcome(info: dict, truncated: bool) -> str:
@@ -185,13 +186,18 @@ def platform_record() -> dict:
 
     import torch
 
-    cpu = platform.processor() or platform.machine()
+    cpu, flags = platform.processor() or platform.machine(), []
     try:
         with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+            lines = f.read().splitlines()
+        cpu = next((line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")), cpu)
+        flags = next((line.split(":", 1)[1].split() for line in lines if line.startswith("flags")), [])
     except OSError:
         pass
-    return {"cpu": cpu, "python": platform.python_version(), "numpy": np.__version__,
+    # a virtual machine may name its CPU by vendor alone; the vector extensions it offers are
+    # what numpy's, torch's and Eigen's kernels choose their code paths by
+    simd = sorted(f for f in flags if f.startswith(SIMD_FLAG_PREFIXES))
+    return {"cpu": cpu, "simd": simd, "python": platform.python_version(), "numpy": np.__version__,
             "torch": torch.__version__, "drake": version("drake")}
 
 
