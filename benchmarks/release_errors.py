@@ -84,6 +84,8 @@ def run_episode(env, policy, seed: int, hold_speed: float | None = None) -> dict
                 "box_xy_speed_at_let_go": float(np.linalg.norm(snap.object_velocity[:2])),
                 "hand_speed_at_let_go": hand_speed,
             }
+            if "weights" in info:  # a meta-mode env: the weights its top level applied that step
+                let_go["weights_at_let_go"] = [round(float(w), 4) for w in info["weights"]]
         touching, previous_ee = bool(snap.touch), np.array(snap.ee_position)
     record = {"seed": seed, "steps": steps, "outcome": episode_outcome(info, bool(truncated)),
               "xy_at_end": float(np.linalg.norm(snap.object_position[:2] - snap.destination[:2])),
@@ -116,6 +118,7 @@ def main(argv=None) -> int:
         install_gripper_hold()
     module, metadata, env = load_checkpoint_and_env(args.checkpoint)
     policy = policy_fn(module, metadata["kind"], ActionMap(env.action_space, metadata["kind"]))
+    names = getattr(env.unwrapped, "weight_names", None)
     try:
         records = [run_episode(env, policy, args.seed + k, args.hold_speed) for k in range(args.episodes)]
     finally:
@@ -136,8 +139,17 @@ def main(argv=None) -> int:
             cells = [f"{s[f] * 100:.1f}" if s[f] is not None and f.startswith(("xy", "height")) else
                      (f"{s[f]:.3f}" if s[f] is not None else "-") for f in FIELDS]
             print(f"{name:10s} | {s['episodes']:8d} | " + " | ".join(cells))
+    if names:
+        for name, group in groups.items():
+            weights = [r["weights_at_let_go"] for r in group if "weights_at_let_go" in r]
+            if weights:
+                print(f"{name} weights at the let-go (median, 10th-90th percentile): " + ", ".join(
+                    f"{n} {np.median(w):.2f} ({np.percentile(w, 10):.2f}-{np.percentile(w, 90):.2f})"
+                    for n, w in zip(names, np.array(weights).T)))
     for r in groups["failure"]:
         detail = ", ".join(f"{f} {r[f]:.3f}" for f in FIELDS if f in r)
+        if "weights_at_let_go" in r:
+            detail += f", weights {r['weights_at_let_go']}"
         print(f"  seed {r['seed']}: {r['outcome']} after {r['steps']} steps, let go at step {r['let_go_step']}: {detail}")
     if args.json:
         write_json(args.json, {"checkpoint": args.checkpoint, "episodes": args.episodes, "seed": args.seed,
