@@ -14,6 +14,10 @@ within tasks.releasing.SUCCESS_XY of the destination): whether a failure is a bo
 the wrong place or one let go in the right place that slides or tips out of it tells which
 part of the hierarchy to change.
 
+--primitive NAME=DIR runs the checkpoint (a meta-policy) over the level-1 primitive NAME from
+checkpoint DIR instead of the shipped one, wherever NAME is in its tree (the compounds in
+between keep their shipped meta-policies): does another releasing change where the box is let go?
+
 --hold-while-faster-than V asks whether letting go while the hand moves is the cause: the
 composed gripper command is kept from opening (clamped at 0, the finger command holds) while
 the box is in the hand, within HOLD_RADIUS of the destination (xy), above its resting height,
@@ -96,6 +100,43 @@ def run_episode(env, policy, seed: int, hold_speed: float | None = None) -> dict
     return record
 
 
+def replaced_tree(task: str, replacements: dict):
+    """The policy tree of `task` with the top weights from outside (the env's action), every
+    compound below it shipped, and the level-1 primitives named in `replacements` (name ->
+    checkpoint directory) taken from there."""
+    from hpc_drake.hierarchy import tree_from_sources
+    from hpc_drake.tasks.spec import get_task
+
+    def sources(name):
+        found = {}
+        for child in get_task(name).children:
+            if get_task(child).is_compound:
+                found[child] = sources(child) or None
+            elif child in replacements:
+                found[child] = replacements[child]
+        return found
+
+    return tree_from_sources(task, sources(task) or None, meta_policy="input")
+
+
+def load(checkpoint, replacements: dict):
+    """(policy, env) of an exported policy, the env over the replaced primitives if any."""
+    if not replacements:
+        module, metadata, env = load_checkpoint_and_env(checkpoint)
+    else:
+        from hpc_drake.checkpoints import load_policy
+        from hpc_drake.rl.envutil import make_env
+
+        module, metadata = load_policy(checkpoint)
+        module.eval()
+        if metadata["kind"] != "meta_policy":
+            raise SystemExit(f"--primitive needs a meta-policy checkpoint; {checkpoint} is a {metadata['kind']}")
+        extra = metadata["extra"]
+        env = make_env(extra["env_id"], {**extra.get("env_kwargs", {}), "deterministic": True,
+                                         "primitives": replaced_tree(metadata["task"], replacements)})
+    return policy_fn(module, metadata["kind"], ActionMap(env.action_space, metadata["kind"])), env
+
+
 def medians(records) -> dict:
     return {f: float(np.median([r[f] for r in records if f in r])) if any(f in r for r in records) else None
             for f in FIELDS}
@@ -109,15 +150,19 @@ def main(argv=None) -> int:
     parser.add_argument("--json", help="write the episodes and medians here")
     parser.add_argument("--hold-while-faster-than", type=float, metavar="V", dest="hold_speed",
                         help="keep the gripper from opening near the destination while the hand moves faster (m/s)")
+    parser.add_argument("--primitive", action="append", default=[], metavar="NAME=DIR",
+                        help="a level-1 primitive from checkpoint DIR instead of the shipped one (repeatable)")
     args = parser.parse_args(argv)
+    replacements = dict(item.split("=", 1) for item in args.primitive if "=" in item)
+    if len(replacements) != len(args.primitive):
+        parser.error(f"--primitive takes NAME=DIR, got {args.primitive}")
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.hold_speed is not None:
         if not args.hold_speed >= 0:
             parser.error(f"--hold-while-faster-than must be >= 0 m/s, got {args.hold_speed}")
         install_gripper_hold()
-    module, metadata, env = load_checkpoint_and_env(args.checkpoint)
-    policy = policy_fn(module, metadata["kind"], ActionMap(env.action_space, metadata["kind"]))
+    policy, env = load(args.checkpoint, replacements)
     names = getattr(env.unwrapped, "weight_names", None)
     try:
         records = [run_episode(env, policy, args.seed + k, args.hold_speed) for k in range(args.episodes)]
@@ -130,6 +175,7 @@ def main(argv=None) -> int:
               "failure": [r for r in records if r["outcome"] != "success"]}
     summary = {name: {"episodes": len(group), **medians(group)} for name, group in groups.items()}
     held = "" if args.hold_speed is None else f", the gripper held near the destination above {args.hold_speed} m/s"
+    held += "".join(f", {name} from {path}" for name, path in replacements.items())
     print(f"{args.checkpoint}: {args.episodes} deterministic episodes, seeds {args.seed}..{args.seed + args.episodes - 1}{held}")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items(), key=lambda t: -t[1])))
     print(f"success tolerance: the box at rest within {SUCCESS_XY * 100:.1f} cm of the destination (xy)")
@@ -153,7 +199,7 @@ def main(argv=None) -> int:
         print(f"  seed {r['seed']}: {r['outcome']} after {r['steps']} steps, let go at step {r['let_go_step']}: {detail}")
     if args.json:
         write_json(args.json, {"checkpoint": args.checkpoint, "episodes": args.episodes, "seed": args.seed,
-                               "hold_while_faster_than": args.hold_speed,
+                               "hold_while_faster_than": args.hold_speed, "primitives": replacements,
                                "outcomes": outcomes, "medians": summary, "records": records,
                                "run": "benchmarks/release_errors.py " + " ".join(sys.argv[1:])})
         print(f"wrote {args.json}")
