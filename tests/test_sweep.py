@@ -142,6 +142,8 @@ def test_sweep_eval_every_and_a_variants_own_clash(tmp_path):
      "env.id = 'hpc_drake/Picking-v0'\nalgo.name = 'meta_sac'\n", "[algo] name = \"meta_sac\" trains weights"),
     ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nalgo.warmup_steps = 0\n"
      "algo.normalize_obs = true\n", "normalize_obs needs warmup_steps > 0"),
+    ("[sweep]\nbase = 'base.toml'\nseeds = [0]\ntotal_steps = 10\n[variants.a]\nenv.id = 'hpc_drake/Nope-v0'\n",
+     "[env] id: 'hpc_drake/Nope-v0' is not a registered env"),
 ])
 def test_bad_sweep_files_name_the_field(tmp_path, text, message):
     (tmp_path / "base.toml").write_text(BASE)

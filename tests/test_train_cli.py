@@ -371,13 +371,21 @@ def test_an_unknown_env_kwarg_is_one_line_before_any_env_is_made(tmp_path, capsy
     _one_line_error(capsys, "[env] eval_kwargs", "'gravity'")
 
 
-def test_an_unknown_env_id_is_one_line_and_leaves_no_run_directory(tmp_path, capsys):
-    """The env is made after the run directory is locked: a run that cannot start must not
-    leave a directory that looks like one (a sweep or a --resume would take it for a run)."""
+def test_an_unknown_env_id_is_one_line_before_the_run_directory_is_made(tmp_path, capsys):
     path = tmp_path / "bad.toml"
     path.write_text(SMALL.replace('id = "Pendulum-v1"', 'id = "hpc_drake/Nope-v0"'))
     assert _train([path, "--out", tmp_path / "runs" / "run"]) == 2
-    _one_line_error(capsys, "hpc_drake/Nope-v0")
+    _one_line_error(capsys, "bad.toml", "[env] id", "'hpc_drake/Nope-v0' is not a registered env")
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_run_whose_env_cannot_be_made_leaves_no_run_directory(tmp_path, capsys):
+    """The env is made after the run directory is locked: a run that cannot start must not
+    leave a directory that looks like one (a sweep or a --resume would take it for a run)."""
+    path = tmp_path / "bad.toml"
+    path.write_text(SMALL.replace('id = "Pendulum-v1"', 'id = "hpc_drake/Releasing-v0"\nkwargs = { mode = "bogus" }'))
+    assert _train([path, "--out", tmp_path / "runs" / "run"]) == 2
+    _one_line_error(capsys, "bogus")
     assert not (tmp_path / "runs" / "run").exists()
     held = tmp_path / "held"  # a directory that was there before keeps what it holds
     held.mkdir()

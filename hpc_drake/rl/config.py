@@ -136,9 +136,26 @@ def check_config(config: ExperimentConfig) -> None:
     if algo.normalize_obs and algo.warmup_steps == 0:
         raise ConfigError(f"{config.path}: [algo] normalize_obs needs warmup_steps > 0 (its statistics come from "
                           f"the warm-up)")
+    check_env_id(config.env.id, f"{config.path}: [env] id")
     check_algo_fits_env(config)
     check_env_kwargs(config.env.id, config.env.kwargs, f"{config.path}: [env] kwargs")
     check_env_kwargs(config.env.id, config.eval_env_kwargs, f"{config.path}: [env] eval_kwargs")
+
+
+def check_env_id(env_id: str, where: str) -> None:
+    """That gymnasium knows `env_id` (this package's ids register on import). An id of the form
+    "module:Name-v0" registers when gymnasium.make imports its module, so it is left to that;
+    any other unknown id is a ConfigError naming `where`, before a run directory or Ray exists."""
+    import gymnasium as gym
+
+    if env_id.startswith("hpc_drake/"):
+        import hpc_drake.envs  # noqa: F401  (registers the ids)
+    if env_id in gym.registry or ":" in env_id:
+        return
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as error:
+        raise ConfigError(f"{where}: {env_id!r} is not a registered env ({error})") from None
 
 
 def check_env_kwargs(env_id: str, kwargs: dict, where: str) -> None:
