@@ -1,8 +1,9 @@
 """Gymnasium's half-cheetah (half_cheetah.xml, MuJoCo) as a Drake MultibodyPlant.
 
 `add_half_cheetah(builder)` parses the file with Drake's MJCF parser at run time and completes
-it with the humanoid's load-time fixes (hpc_drake.humanoid.model: add_mjcf_plant, parse_mjcf,
-finish_mjcf_plant): the file's motors (torque = gear x ctrl, ctrl in [-1, 1]), its joint
+it on the plant every model starts from (hpc_drake.point_contact.add_point_contact_plant) with
+the humanoid's load-time fixes (hpc_drake.humanoid.model: parse_mjcf, finish_mjcf_plant): the
+file's motors (torque = gear x ctrl, ctrl in [-1, 1]), its joint
 springs (stiffness 60-240 N m/rad on the six leg hinges; the parser ignores them), explicit
 point-contact properties on every geom, the floor plane as the ground half-space at z = 0, and
 MuJoCo's collision rule.
@@ -45,9 +46,8 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.primitives import Gain
 
 from hpc_drake.humanoid.mjcf import MJCF_DENSITY_DEFAULT, MjcfModel, gymnasium_xml_path, read_mjcf
-from hpc_drake.humanoid.model import (add_mjcf_plant, contact_properties, finish_mjcf_plant, parse_mjcf,
-                                      remove_parsed_actuators)
-from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
+from hpc_drake.humanoid.model import contact_properties, finish_mjcf_plant, parse_mjcf, remove_parsed_actuators
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION, add_point_contact_plant
 
 XML_NAME = "half_cheetah.xml"
 MODEL_NAME = "cheetah"
@@ -111,7 +111,7 @@ def half_cheetah_text_with_total_mass(mjcf: MjcfModel) -> str:
 def add_half_cheetah(builder, time_step: float = DEFAULT_TIME_STEP,
                      contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> HalfCheetah:
     """Add the plant + SceneGraph with the half-cheetah and its ground to `builder` (finalized)."""
-    plant, scene_graph = add_mjcf_plant(builder, time_step, contact_approximation)
+    plant, scene_graph = add_point_contact_plant(builder, time_step, contact_approximation)
     mjcf = read_mjcf(gymnasium_xml_path(XML_NAME))
     if tuple(j.name for j in mjcf.joints) != JOINT_NAMES:
         raise ValueError(f"{mjcf.path}: expected the joints {JOINT_NAMES}, got {[j.name for j in mjcf.joints]}")

@@ -165,21 +165,13 @@ def contact_properties(friction: float = FRICTION, stiffness: float = CONTACT_ST
 def add_humanoid(builder, time_step: float = DEFAULT_TIME_STEP,
                  contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> Humanoid:
     """Add the plant + SceneGraph with the humanoid and its ground to `builder` (finalized)."""
-    plant, scene_graph = add_mjcf_plant(builder, time_step, contact_approximation)
+    plant, scene_graph = add_point_contact_plant(builder, time_step, contact_approximation)
     mjcf = read_humanoid_mjcf(humanoid_xml_path())
     model, warnings = parse_mjcf(plant, mjcf, MODEL_NAME)
     remove_parsed_actuators(plant, model, mjcf)  # they depend on the joints rebuilt next
     _rebuild_multi_joint_bodies(plant, model, mjcf)
     gains, actuation = finish_mjcf_plant(builder, plant, scene_graph, model, mjcf, contact_properties())
     return Humanoid(plant, scene_graph, model, mjcf, gains, actuation, warnings)
-
-
-def add_mjcf_plant(builder, time_step: float, contact_approximation: str) -> tuple[MultibodyPlant, SceneGraph]:
-    """The empty plant + SceneGraph every Gymnasium MJCF model starts from (the humanoid's and
-    the half-cheetah's, hpc_drake.cheetah.model): discrete at `time_step`, point contact under
-    the SAP-family `contact_approximation` (one of point_contact.CONTACT_APPROXIMATIONS; never TAMSI)."""
-    plant, scene_graph = add_point_contact_plant(builder, time_step, contact_approximation)
-    return plant, scene_graph
 
 
 def parse_mjcf(plant, mjcf: HumanoidMjcf, model_name: str, text: str | None = None

@@ -161,7 +161,8 @@ def check_env_id(env_id: str, where: str) -> None:
 def check_env_kwargs(env_id: str, kwargs: dict, where: str) -> None:
     """That gymnasium.make(env_id, **kwargs) would pass every keyword to a parameter of the
     env (a misspelt one otherwise surfaces as a TypeError traceback from inside gymnasium).
-    Ids not registered yet are left to gymnasium.make's own error. ConfigError names `where`."""
+    Ids not registered yet ("module:Name-v0", which register when made; check_env_id refuses the
+    others) are left to gymnasium.make. ConfigError names `where`."""
     import inspect
 
     import gymnasium as gym
