@@ -194,6 +194,30 @@ def test_flat_step_torques_reward_and_no_termination():
         assert not terminated and truncated == (k == 29)  # never terminates; truncated at the limit
 
 
+
+def test_an_evaluation_reports_the_forward_speed_of_the_steps():
+    """evaluate_policy's speed: the steps' mean velocity is the displacement over the episodes'
+    time; the spreads by hand."""
+    from hpc_drake.rl.evaluate import evaluate_policy, speed_summary
+
+    env = CheetahEnv(tasks.RUN, max_episode_steps=8)
+    rng = np.random.default_rng(1)
+    policy = lambda obs: rng.uniform(-1, 1, 6)  # noqa: E731
+    displacement = 0.0
+    for seed in (5, 6):
+        _, info = env.reset(seed=seed)
+        x0 = info["x_position"]
+        for _ in range(8):
+            _, _, _, _, info = env.step(policy(None))
+        displacement += info["x_position"] - x0
+    rng = np.random.default_rng(1)
+    speed = evaluate_policy(env, policy, 2, 5)["speed"]
+    assert speed["mean"] == pytest.approx(displacement / (16 * tasks.POLICY_PERIOD))
+    assert len(speed["episode_means"]) == 2
+    summary = speed_summary([[1.0, 3.0], [2.0, 2.0, 2.0, 2.0]])
+    assert summary["mean"] == pytest.approx(2.0) and summary["episode_std"] == pytest.approx(0.0)
+    assert summary["within_episode_std"] == pytest.approx(np.sqrt(2 / 6))  # (1 + 1 + 0 x 4) / 6 steps
+
 def test_meta_mode_composes_the_primitives_with_equation_2(envs):
     env = envs(JOG, mode="meta", primitives="placeholder", deterministic=True)
     walk, run = _placeholders()

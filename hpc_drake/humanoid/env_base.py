@@ -119,6 +119,18 @@ class LocomotionEnv(gym.Env):
             self._action_port = self.controller.GetOutputPort("action")
             self._controller_context = self.controller.GetMyContextFromRoot(self.context)
 
+    @property
+    def policy_period(self) -> float:
+        """Seconds of one env step."""
+        return self._tasks.POLICY_PERIOD
+
+    @property
+    def gait_targets(self) -> dict[str, float]:
+        """The walk, jog and run target speeds (m/s) of the model's tasks, by gait."""
+        t = self._tasks
+        return {"walk": t.TARGET_VELOCITIES[t.WALK], "jog": t.TARGET_VELOCITIES[t.JOG],
+                "run": t.TARGET_VELOCITIES[t.RUN]}
+
     # ---- gymnasium API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -44,20 +44,27 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
 
     Returns episodes, seed, success_rate (None if the env reports no info["is_success"]),
     mean/std return, mean length, how many episodes ended each way (outcomes: episode_outcome's
-    labels), and the per-episode returns. on_episode(k, return, length, info), if given, is
-    called after each episode (progress lines).
+    labels), and the per-episode returns; for envs whose steps report info["x_velocity"] (the
+    locomotion tasks) also `speed` (speed_summary). on_episode(k, return, length, info), if
+    given, is called after each episode (progress lines).
     """
     check_episodes_and_seed(episodes, seed)
     returns, lengths, successes, sim_errors = [], [], [], 0
     outcomes: dict[str, int] = {}
+    velocities: list[list[float]] = []
     for k in range(episodes):
         obs, info = env.reset(seed=seed + k)
         total, length, done, truncated = 0.0, 0, False, False
+        episode_velocities = []
         while not done:
             obs, reward, terminated, truncated, info = env.step(policy(obs))
             total += float(reward)
             length += 1
             done = terminated or truncated
+            if "x_velocity" in info:
+                episode_velocities.append(float(info["x_velocity"]))
+        if episode_velocities:
+            velocities.append(episode_velocities)
         returns.append(total)
         lengths.append(length)
         sim_errors += bool(info.get("sim_error"))
@@ -67,6 +74,7 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
             successes.append(float(bool(info["is_success"])))
         if on_episode is not None:
             on_episode(k, total, length, info)
+    speed = {"speed": speed_summary(velocities)} if velocities else {}
     return {
         "episodes": episodes,
         "seed": seed,
@@ -77,7 +85,19 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
         "sim_errors": sim_errors,
         "outcomes": dict(sorted(outcomes.items(), key=lambda item: (-item[1], item[0]))),
         "returns": [float(r) for r in returns],
+        **speed,
     }
+
+
+def speed_summary(velocities: list[list[float]]) -> dict:
+    """Forward speed (m/s) of a locomotion evaluation, from each episode's per-step velocities:
+    the mean over all steps, the spread of the episodes' means (std) and the steps' spread
+    about their own episode's mean (within_episode_std: how steady the gait is), and each
+    episode's mean."""
+    means = [float(np.mean(v)) for v in velocities]
+    within = float(np.sqrt(np.mean(np.concatenate([(np.asarray(v) - m) ** 2 for v, m in zip(velocities, means)]))))
+    return {"mean": float(np.mean(np.concatenate(velocities))), "episode_std": float(np.std(means)),
+            "within_episode_std": within, "episode_means": means}
 
 
 def check_episodes_and_seed(episodes, seed) -> None:
@@ -272,6 +292,10 @@ def run(args) -> int:
     print(f"  mean return:   {result['mean_return']:.3f} (std {result['std_return']:.3f})")
     print(f"  mean length:   {result['mean_length']:.1f}")
     print("  outcomes:      " + ", ".join(f"{label} {count}" for label, count in result["outcomes"].items()))
+    if "speed" in result:
+        speed = result["speed"]
+        print(f"  forward speed: {speed['mean']:.3f} m/s (episodes' std {speed['episode_std']:.3f}, "
+              f"within an episode {speed['within_episode_std']:.3f})")
     if args.json:
         try:
             write_json(args.json, result)

@@ -1,0 +1,358 @@
+"""The paper's failure case measured: can a meta-policy compose walking and running into a jog?
+
+    python -m hpc_drake.experiments.jog_failure --meta RUN/best [RUN/best ...] [--flat RUN/best]
+        [--env hpc_drake/CheetahJog-v0] [--episodes 5] [--seed 100000] [--weight-steps 11]
+        [--out training/experiments/humanoid]
+
+Every episode is deterministic (the composed Gaussian's mean; a flat policy's tanh(mean)) and
+resets with a held-out seed SEED + k (training resets with seeds >= 2**30, the periodic
+evaluations with 0 .. eval_episodes). Measured on the jog env (its target between the walk's
+and the run's):
+1. speed against fixed weights: weights (1 - w, w) over (walk, run) held for whole episodes,
+   w = 0, 1/(N-1), ..., 1; the forward speed each gives (the speeds a composition of the two
+   can hold). w = 0 is the walking primitive alone and w = 1 the running one (the meta env
+   replays the flat primitive exactly there, a test in tests/test_cheetah.py).
+2. each trained jog meta-policy (--meta, one per training seed): its speed and return over
+   the episodes, and its first episode's speed and weights per step.
+3. the flat SAC jog (--flat), trained on the same env without primitives: the jog that the
+   composition is read against (what a jog needs).
+4. the actuated joints' velocities over every step of the walk (w = 0), the run (w = 1), the
+   best meta-policy (highest mean return) and the flat jog, and the overlap of each
+   distribution with the flat jog's (the overlap coefficient: the sum over bins of the smaller
+   of two normalised histograms; 1 = the same distribution, 0 = disjoint).
+Writes OUT/jog_failure.json (every number above, the commands' inputs, the platform),
+OUT/speed_vs_weight.png, OUT/jog_episode.png, OUT/joint_velocities.png and OUT/summary.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from hpc_drake.rl.evaluate import (check_episodes_and_seed, check_writable, load_checkpoint_and_env,
+                                   platform_record, speed_summary, write_json)
+from hpc_drake.rl.envutil import ActionMap, make_env, policy_fn
+
+DEFAULT_ENV = "hpc_drake/CheetahJog-v0"
+DEFAULT_SEED = 100_000  # held out: publish's evaluation seeds
+HISTOGRAM_BINS = 60
+SMOOTHING_S = 1.0  # the speed trace's moving average (a stride is a fraction of a second)
+
+
+def joint_velocity_columns(env) -> tuple[list[int], list[str]]:
+    """(observation columns, names) of the actuated joints' velocities: the half-cheetah names
+    its observation (`observation_names`), the humanoid slices it (`observation_slices`)."""
+    base = env.unwrapped
+    actuated = list(base.task_spec.action_names)
+    names = getattr(base, "observation_names", None)
+    if names is not None:
+        return [names.index(f"{joint}_velocity") for joint in actuated], actuated
+    block = base.observation_slices["joint_velocities"]
+    return list(range(block.start, block.stop)), actuated
+
+
+def run_episodes(env, policy, episodes: int, seed: int, columns) -> dict:
+    """Deterministic episodes: per-episode returns and lengths, every step's forward velocity,
+    weights (meta mode) and actuated joint velocities (the observation the step ended in)."""
+    returns, lengths, velocities, weights, joints = [], [], [], [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        total, done, v, w = 0.0, False, [], []
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            total += float(reward)
+            done = terminated or truncated
+            v.append(float(info["x_velocity"]))
+            if "weights" in info:
+                w.append(np.asarray(info["weights"], float))
+            joints.append(np.asarray(obs, float)[columns])
+        returns.append(total)
+        lengths.append(len(v))
+        velocities.append(v)
+        weights.append(np.array(w))
+    return {"returns": returns, "lengths": lengths, "velocities": velocities, "weights": weights,
+            "joint_velocities": np.array(joints)}
+
+
+def fixed_weight_policy(w_run: float, size: int):
+    weights = np.zeros(size, np.float32)
+    weights[0], weights[-1] = 1.0 - w_run, w_run
+    return lambda obs: weights
+
+
+def summarise(run: dict) -> dict:
+    """The JSON record of run_episodes' result (the per-step arrays left out)."""
+    record = {"mean_return": float(np.mean(run["returns"])), "std_return": float(np.std(run["returns"])),
+              "returns": [float(r) for r in run["returns"]], "mean_length": float(np.mean(run["lengths"])),
+              "speed": speed_summary(run["velocities"])}
+    if any(len(w) for w in run["weights"]):
+        all_weights = np.concatenate([w for w in run["weights"] if len(w)])
+        record["mean_weights"] = [float(x) for x in all_weights.mean(axis=0)]
+        record["weights_std"] = [float(x) for x in all_weights.std(axis=0)]
+    return record
+
+
+def overlap_coefficient(a: np.ndarray, b: np.ndarray, edges: np.ndarray) -> float:
+    """sum_bins min(p_a, p_b) of the two samples' normalised histograms over `edges`."""
+    pa = np.histogram(a, edges)[0] / max(len(a), 1)
+    pb = np.histogram(b, edges)[0] / max(len(b), 1)
+    return float(np.minimum(pa, pb).sum())
+
+
+def joint_edges(samples: dict[str, np.ndarray], joint: int) -> np.ndarray:
+    values = np.concatenate([s[:, joint] for s in samples.values()])
+    low, high = np.percentile(values, [0.5, 99.5])
+    return np.linspace(low, high, HISTOGRAM_BINS + 1)
+
+
+def moving_average(x: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1 or len(x) < n:
+        return np.asarray(x, float)
+    return np.convolve(x, np.ones(n) / n, mode="valid")
+
+
+# ---- figures ---------------------------------------------------------------------------------------
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_speed_vs_weight(result: dict, targets: dict, path: Path) -> None:
+    from hpc_drake.rl.publish import save_figure
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    sweep = result["speed_vs_weight"]
+    w = np.array([row["w_run"] for row in sweep])
+    mean = np.array([row["speed"]["mean"] for row in sweep])
+    spread = np.array([row["speed"]["episode_std"] for row in sweep])
+    within = np.array([row["speed"]["within_episode_std"] for row in sweep])
+    ax.fill_between(w, mean - within, mean + within, alpha=0.15, color="C0", label="± std within an episode")
+    ax.errorbar(w, mean, yerr=spread, color="C0", marker="o", capsize=3,
+                label="fixed weights: mean speed (± std of episode means)")
+    for i, (name, meta) in enumerate(result["meta"].items()):
+        ax.plot(meta["mean_weights"][-1], meta["speed"]["mean"], marker="*", markersize=13, linestyle="none",
+                color=f"C{i + 1}", label=f"meta-policy {name} (its mean run weight)")
+    if result.get("flat"):
+        ax.axhline(result["flat"]["speed"]["mean"], color="k", linewidth=1.2, linestyle="-.",
+                   label="flat SAC jog's speed")
+    for label, v, style in (("walk target", targets["walk"], ":"), ("jog target", targets["jog"], "--"),
+                            ("run target", targets["run"], ":")):
+        ax.axhline(v, color="grey", linestyle=style, linewidth=1)
+        ax.text(1.01, v, label, transform=ax.get_yaxis_transform(), fontsize=8, va="center")
+    ax.set_xlabel("weight on the running primitive (1 - weight on walking)")
+    ax.set_ylabel("forward speed (m/s)")
+    ax.set_title("Speeds a composition of walking and running holds", fontsize=10, loc="left")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+    save_figure(fig, path)
+
+
+def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -> None:
+    """Speed (moving average) against time of each meta-policy's first episode and the flat
+    jog's, then each meta-policy's weight on the running primitive."""
+    from hpc_drake.rl.publish import save_figure
+
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    n = max(1, int(round(SMOOTHING_S / period)))
+    for i, (name, run) in enumerate(episodes.items()):
+        v = np.asarray(run["velocities"][0])
+        t = (np.arange(len(v)) + 1) * period
+        color = "k" if name == "flat SAC" else f"C{i}"
+        top.plot(t, v, color=color, alpha=0.15, linewidth=0.6)
+        smooth = moving_average(v, n)
+        top.plot(t[len(t) - len(smooth):], smooth, color=color, linewidth=1.6, label=name)
+        if len(run["weights"][0]):
+            w = run["weights"][0]
+            bottom.stairs(w[:, -1], np.arange(len(w) + 1) * period, color=color, label=name, baseline=None)
+    for v, style in ((targets["walk"], ":"), (targets["jog"], "--"), (targets["run"], ":")):
+        top.axhline(v, color="grey", linestyle=style, linewidth=1)
+    top.set_ylabel(f"forward speed (m/s; {SMOOTHING_S:g} s average)")
+    top.set_title("The first held-out episode: speed (dashed: jog target; dotted: walk, run)", fontsize=10,
+                  loc="left")
+    top.legend(fontsize=8, loc="upper right")
+    top.grid(alpha=0.3)
+    bottom.set_ylim(-0.05, 1.05)
+    bottom.set_ylabel("weight on running")
+    bottom.set_xlabel("time (s)")
+    bottom.legend(fontsize=8, loc="upper right")
+    bottom.grid(alpha=0.3)
+    save_figure(fig, path)
+
+
+def plot_joint_velocities(samples: dict[str, np.ndarray], names: list[str], overlaps: dict, path: Path) -> None:
+    from hpc_drake.rl.publish import save_figure
+
+    plt = _pyplot()
+    cols = 3
+    rows = int(np.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
+    styles = {"walk": "C0", "run": "C3"}
+    for j, (ax, joint) in enumerate(zip(axes.flat, names)):
+        edges = joint_edges(samples, j)
+        for label, s in samples.items():
+            color = styles.get(label, "k" if label == "flat SAC jog" else "C2")
+            ax.hist(s[:, j], edges, density=True, histtype="step", linewidth=1.4, color=color,
+                    label=f"{label}" + ("" if label == "flat SAC jog" else f" ({overlaps[label][joint]:.2f})"))
+        ax.set_title(f"{joint} velocity (rad/s)", fontsize=9, loc="left")
+        ax.legend(fontsize=6)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    fig.suptitle("Actuated joints' velocities over every step (in brackets: overlap with the flat jog's)",
+                 fontsize=10)
+    save_figure(fig, path)
+
+
+# ---- the measurement ---------------------------------------------------------------------------------
+def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weight_steps: int, env_kwargs=None,
+            log=print) -> tuple:
+    """Run every measurement of the module doc; (result JSON, per-step runs, joint-velocity
+    samples). env_kwargs: more kwargs of the fixed-weights env (e.g. primitives)."""
+    env = make_env(env_id, {"mode": "meta", "deterministic": True, **(env_kwargs or {})})
+    base = env.unwrapped
+    columns, joint_names = joint_velocity_columns(env)
+    targets = base.gait_targets
+    result = {"env_id": env_id, "policy_period": base.policy_period, "episodes": episodes, "seed": seed, "targets": targets,
+              "primitives": list(base.primitive_names), "joints": joint_names, "speed_vs_weight": [], "meta": {}}
+    runs = {}
+    try:
+        for w_run in np.linspace(0.0, 1.0, weight_steps):
+            run = run_episodes(env, fixed_weight_policy(float(w_run), len(base.primitive_names)), episodes, seed,
+                               columns)
+            result["speed_vs_weight"].append({"w_run": float(w_run), **summarise(run)})
+            log(f"  w_run {w_run:.2f}: speed {result['speed_vs_weight'][-1]['speed']['mean']:.2f} m/s, "
+                f"return {result['speed_vs_weight'][-1]['mean_return']:.0f}")
+            if w_run in (0.0, 1.0):
+                runs["walk" if w_run == 0.0 else "run"] = run
+    finally:
+        env.close()
+    for directory in meta_dirs:
+        name = _run_name(directory)
+        runs[name] = _run_checkpoint(directory, episodes, seed)
+        result["meta"][name] = {"checkpoint": str(directory), **summarise(runs[name])}
+        log(f"  meta {name}: speed {result['meta'][name]['speed']['mean']:.2f} m/s, "
+            f"return {result['meta'][name]['mean_return']:.0f}, weights {result['meta'][name]['mean_weights']}")
+    if flat_dir is not None:
+        runs["flat SAC"] = _run_checkpoint(flat_dir, episodes, seed)
+        result["flat"] = {"checkpoint": str(flat_dir), **summarise(runs["flat SAC"])}
+        log(f"  flat: speed {result['flat']['speed']['mean']:.2f} m/s, return {result['flat']['mean_return']:.0f}")
+    best = max(result["meta"], key=lambda name: result["meta"][name]["mean_return"]) if result["meta"] else None
+    result["best_meta"] = best
+    samples = {"walk": runs["walk"]["joint_velocities"], "run": runs["run"]["joint_velocities"]}  # w = 0, 1
+    if best is not None:
+        samples[f"meta {best}"] = runs[best]["joint_velocities"]
+    if flat_dir is not None:
+        samples["flat SAC jog"] = runs["flat SAC"]["joint_velocities"]
+        result["joint_velocity_overlap_with_flat_jog"] = {
+            label: {joint: overlap_coefficient(s[:, j], samples["flat SAC jog"][:, j], joint_edges(samples, j))
+                    for j, joint in enumerate(joint_names)}
+            for label, s in samples.items() if label != "flat SAC jog"}
+    result["joint_velocity_std"] = {label: {joint: float(s[:, j].std()) for j, joint in enumerate(joint_names)}
+                                    for label, s in samples.items()}
+    result["platform"] = platform_record()
+    return result, runs, samples
+
+
+def _run_checkpoint(directory, episodes: int, seed: int) -> dict:
+    module, metadata, env = load_checkpoint_and_env(directory)
+    try:
+        kind = metadata["kind"] if isinstance(metadata, dict) else metadata.kind
+        columns, _ = joint_velocity_columns(env)
+        return run_episodes(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), episodes, seed, columns)
+    finally:
+        env.close()
+
+
+def _run_name(directory) -> str:
+    """seed_k of runs/.../seed_k/best (the training seed), else the directory's name."""
+    path = Path(directory)
+    return path.parent.name if path.name in ("best", "last") else path.name
+
+
+def write_summary(result: dict, path: Path, command: str) -> None:
+    t = result["targets"]
+    lines = [f"# Composing walking and running into a jog ({result['env_id']})", "",
+             f"Targets: walk {t['walk']:g}, jog {t['jog']:g}, run {t['run']:g} m/s. {result['episodes']} "
+             f"deterministic episodes each, held-out seeds {result['seed']}..{result['seed'] + result['episodes'] - 1}.",
+             "", "Made by:", "", "    " + command, "",
+             "## Fixed weights (1 - w, w) over (walk, run)", "",
+             "| w (run) | speed (m/s) | episodes' std | within an episode | return |", "|---|---|---|---|---|"]
+    for row in result["speed_vs_weight"]:
+        s = row["speed"]
+        lines.append(f"| {row['w_run']:.2f} | {s['mean']:.2f} | {s['episode_std']:.2f} | "
+                     f"{s['within_episode_std']:.2f} | {row['mean_return']:.0f} |")
+    lines += ["", "## Trained jog policies", "",
+              "| policy | speed (m/s) | episodes' std | within an episode | return (std) | mean run weight |",
+              "|---|---|---|---|---|---|"]
+    for name, m in result["meta"].items():
+        s = m["speed"]
+        lines.append(f"| meta-SAC {name} | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f}"
+                     f" | {m['mean_return']:.0f} ({m['std_return']:.0f}) | {m['mean_weights'][-1]:.2f} "
+                     f"(std {m['weights_std'][-1]:.2f}) |")
+    if result.get("flat"):
+        f, s = result["flat"], result["flat"]["speed"]
+        lines.append(f"| flat SAC | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f} | "
+                     f"{f['mean_return']:.0f} ({f['std_return']:.0f}) | - |")
+    if "joint_velocity_overlap_with_flat_jog" in result:
+        joints = result["joints"]
+        lines += ["", "## Joint velocities: overlap with the flat jog's distribution (1 = the same)", "",
+                  "| | " + " | ".join(joints) + " |", "|---" * (len(joints) + 1) + "|"]
+        for label, row in result["joint_velocity_overlap_with_flat_jog"].items():
+            lines.append(f"| {label} | " + " | ".join(f"{row[j]:.2f}" for j in joints) + " |")
+    lines += ["", "## Joint velocities: standard deviation (rad/s)", "",
+              "| | " + " | ".join(result["joints"]) + " |", "|---" * (len(result["joints"]) + 1) + "|"]
+    for label, row in result["joint_velocity_std"].items():
+        lines.append(f"| {label} | " + " | ".join(f"{row[j]:.1f}" for j in result["joints"]) + " |")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m hpc_drake.experiments.jog_failure", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--meta", nargs="+", default=[], metavar="CHECKPOINT",
+                        help="jog meta-policy checkpoints (one per training seed)")
+    parser.add_argument("--flat", metavar="CHECKPOINT", help="a flat SAC jog checkpoint")
+    parser.add_argument("--env", default=DEFAULT_ENV, help=f"the jog env (default {DEFAULT_ENV})")
+    parser.add_argument("--episodes", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    parser.add_argument("--weight-steps", type=int, default=11, help="fixed weights w = 0, 1/(N-1), ..., 1")
+    parser.add_argument("--out", default="training/experiments/humanoid")
+    args = parser.parse_args(argv)
+    try:  # every input checked before the first episode
+        check_episodes_and_seed(args.episodes, args.seed)
+        if args.weight_steps < 2:
+            raise ValueError(f"--weight-steps must be >= 2 (w = 0 and 1), got {args.weight_steps}")
+        for directory in [*args.meta, *([args.flat] if args.flat else [])]:
+            if not (Path(directory) / "policy.json").is_file():
+                raise ValueError(f"{directory}: not a policy checkpoint (no policy.json)")
+        out = Path(args.out)
+        check_writable(out / "jog_failure.json", "--out")
+    except ValueError as error:
+        print(f"jog_failure: error: {error}", file=sys.stderr)
+        return 2
+    command = "python -m hpc_drake.experiments.jog_failure " + " ".join(sys.argv[1:] if argv is None else argv)
+    result, runs, samples = measure(args.meta, args.flat, args.env, args.episodes, args.seed, args.weight_steps)
+    result["command"] = command
+    write_json(out / "jog_failure.json", result)
+    period = result["policy_period"]
+    plot_speed_vs_weight(result, result["targets"], out / "speed_vs_weight.png")
+    plot_jog_episode({name: runs[name] for name in [*result["meta"], *(["flat SAC"] if args.flat else [])]},
+                     result["targets"], period, out / "jog_episode.png")
+    overlaps = result.get("joint_velocity_overlap_with_flat_jog", {})
+    if overlaps:
+        plot_joint_velocities(samples, result["joints"], overlaps, out / "joint_velocities.png")
+    write_summary(result, out / "summary.md", command)
+    print(f"wrote {out}/jog_failure.json, summary.md and the figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

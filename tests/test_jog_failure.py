@@ -1,0 +1,60 @@
+"""The failure-case measurement (hpc_drake.experiments.jog_failure): its statistics by hand, the
+fixed-weights sweep over stand-in primitives, the figures and summary it writes, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hpc_drake  # noqa: F401  (registers the envs)
+from hpc_drake.experiments import jog_failure
+
+JOG = "hpc_drake/CheetahJog-v0"
+
+
+def test_overlap_coefficient_by_hand():
+    edges = np.linspace(0.0, 4.0, 5)  # bins [0,1) [1,2) [2,3) [3,4]
+    a = np.array([0.5, 1.5, 1.5, 2.5])
+    assert jog_failure.overlap_coefficient(a, a, edges) == pytest.approx(1.0)
+    assert jog_failure.overlap_coefficient(a, np.array([3.5, 3.6]), edges) == pytest.approx(0.0)
+    # a: 1/4, 2/4, 1/4, 0; b: 0, 1/2, 0, 1/2 -> min sums to 1/2
+    assert jog_failure.overlap_coefficient(a, np.array([1.2, 3.2]), edges) == pytest.approx(0.5)
+
+
+def test_fixed_weights_put_one_minus_w_on_walking_and_w_on_running():
+    np.testing.assert_allclose(jog_failure.fixed_weight_policy(0.3, 2)(None), [0.7, 0.3], rtol=1e-6)
+
+
+def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_path):
+    result, runs, samples = jog_failure.measure([], None, JOG, episodes=1, seed=7, weight_steps=3,
+                                                env_kwargs={"primitives": "placeholder", "max_episode_steps": 6},
+                                                log=lambda line: None)
+    assert [row["w_run"] for row in result["speed_vs_weight"]] == [0.0, 0.5, 1.0]
+    assert result["targets"] == {"walk": 1.0, "jog": 2.5, "run": 4.0}
+    assert result["policy_period"] == pytest.approx(0.05)
+    for row in result["speed_vs_weight"]:
+        assert row["mean_length"] == 6
+        np.testing.assert_allclose(row["mean_weights"], [1 - row["w_run"], row["w_run"]], atol=1e-6)
+    assert samples["walk"].shape == (6, 6)  # six steps x the six actuated hinges
+    assert result["joints"] == ["bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"]
+    jog_failure.plot_speed_vs_weight(result, result["targets"], tmp_path / "speed.png")
+    jog_failure.plot_jog_episode({"walk": runs["walk"]}, result["targets"], 0.05, tmp_path / "episode.png")
+    overlaps = {"walk": {j: 0.5 for j in result["joints"]}}
+    jog_failure.plot_joint_velocities({"walk": samples["walk"], "flat SAC jog": samples["run"]}, result["joints"],
+                                      overlaps, tmp_path / "joints.png")
+    jog_failure.write_summary(result, tmp_path / "summary.md", "the command")
+    for name in ("speed.png", "episode.png", "joints.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| 0.50 |" in summary and "the command" in summary
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--meta", "no/such/dir"], "no/such/dir: not a policy checkpoint"),
+    (["--weight-steps", "1"], "--weight-steps must be >= 2"),
+    (["--episodes", "0"], "episodes must be a whole number >= 1"),
+])
+def test_bad_input_gives_one_line_errors_before_any_episode(argv, match, capsys, tmp_path):
+    assert jog_failure.main([*argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1
