@@ -40,7 +40,7 @@ def offset_at_lift(env, policy, seed: int):
     while not done:
         obs, _, terminated, truncated, _ = env.step(policy(obs))
         done = terminated or truncated
-        snap = unwrapped._snapshot_port.Eval(unwrapped._features_context)
+        snap = unwrapped.snapshot()
         if snap.touch and snap.object_position[2] > scene.BOX_REST_Z + LIFT:
             return in_hand_position(snap) - np.asarray(GRASP_POINT_IN_EE)
     return None

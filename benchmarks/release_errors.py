@@ -37,7 +37,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from hpc_drake.rl.envutil import ActionMap, policy_fn  # noqa: E402
-from hpc_drake.rl.evaluate import episode_outcome, load_checkpoint_and_env, write_json  # noqa: E402
+from hpc_drake.rl.evaluate import count_outcomes, episode_outcome, load_checkpoint_and_env, write_json  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
 from hpc_drake.tasks.releasing import SUCCESS_XY  # noqa: E402
 
@@ -66,7 +66,7 @@ def run_episode(env, policy, seed: int, hold_speed: float | None = None) -> dict
     period = base.station.policy_period
 
     def snapshot():
-        return base._snapshot_port.Eval(base._features_context)
+        return base.snapshot()
 
     obs, _ = env.reset(seed=seed)
     snap = snapshot()
@@ -168,16 +168,14 @@ def main(argv=None) -> int:
         records = [run_episode(env, policy, args.seed + k, args.hold_speed) for k in range(args.episodes)]
     finally:
         env.close()
-    outcomes: dict[str, int] = {}
-    for r in records:
-        outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+    outcomes = count_outcomes(r["outcome"] for r in records)
     groups = {"success": [r for r in records if r["outcome"] == "success"],
               "failure": [r for r in records if r["outcome"] != "success"]}
     summary = {name: {"episodes": len(group), **medians(group)} for name, group in groups.items()}
     held = "" if args.hold_speed is None else f", the gripper held near the destination above {args.hold_speed} m/s"
     held += "".join(f", {name} from {path}" for name, path in replacements.items())
     print(f"{args.checkpoint}: {args.episodes} deterministic episodes, seeds {args.seed}..{args.seed + args.episodes - 1}{held}")
-    print("outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items(), key=lambda t: -t[1])))
+    print("outcomes: " + ", ".join(f"{k} {v}" for k, v in outcomes.items()))
     print(f"success tolerance: the box at rest within {SUCCESS_XY * 100:.1f} cm of the destination (xy)")
     print("medians    | episodes | xy let go (cm) | xy end (cm) | height let go (cm) | box xy speed (m/s) | hand speed (m/s)")
     for name, s in summary.items():

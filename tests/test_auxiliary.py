@@ -436,7 +436,7 @@ def test_picking_yawed_env_observes_the_yaw_in_hand_and_the_sievers_leave_it_out
         check_env(env.unwrapped, skip_render_check=True)
         obs, _ = env.reset(seed=100000)
         base = env.unwrapped
-        snap = base._snapshot_port.Eval(base._features_context)
+        snap = base.snapshot()
         d = box_yaw_in_hand(snap)
         np.testing.assert_allclose(obs[base.feature_slices["object_yaw_in_hand"]], [math.cos(4 * d), math.sin(4 * d)],
                                    atol=1e-12)

@@ -57,6 +57,11 @@ def test_observation_layout_matches_the_plant(envs):
     assert obs[s["touch"]][0] == float(wc.touch(pc))
     assert list(s) == list(env.spec_task.features)
     assert s["reach_target_orientation"].stop == obs.shape[0] == 1 + 3 + 6 + 1 + 3 + 3 + 3 + 6
+    snap = env.snapshot()  # what the task's rewards see: the same plant state
+    np.testing.assert_allclose(snap.ee_position, ee_p, atol=1e-12)
+    np.testing.assert_allclose(snap.object_position, wc.box_pose(pc)[0], atol=1e-12)
+    np.testing.assert_allclose(snap.destination, wc.destination(pc), atol=1e-12)
+    assert snap.touch == wc.touch(pc)
 
 
 def test_reset_is_deterministic(envs):

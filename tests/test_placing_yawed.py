@@ -115,7 +115,7 @@ def test_placing_yawed_env_observes_the_yaw_to_the_destination_and_turns_the_mar
         check_env(base, skip_render_check=True)
         seed = 300000
         obs, _ = env.reset(seed=seed)
-        snap = base._snapshot_port.Eval(base._features_context)
+        snap = base.snapshot()
         d = box_yaw_to_destination(snap)
         np.testing.assert_allclose(obs[base.feature_slices[FEATURE]], [math.cos(4 * d), math.sin(4 * d)], atol=1e-12)
         # the marker is turned to the start's yaw (the first start of this seed is reachable)
@@ -149,7 +149,7 @@ def test_placing_episodes_are_unchanged_by_the_destination_yaw():
     try:
         obs, _ = env.reset(seed=200000)
         base = env.unwrapped
-        snap = base._snapshot_port.Eval(base._features_context)
+        snap = base.snapshot()
         np.testing.assert_array_equal(snap.destination_quaternion, [1.0, 0.0, 0.0, 0.0])
         np.testing.assert_allclose(obs, PLACING_RESET_200000, rtol=0, atol=1e-12)
     finally:

@@ -202,8 +202,7 @@ class HpcTaskEnv(gym.Env):
             self._set_input(self._idle_action())
             self.simulator.AdvanceTo(SETTLE_STEPS_HELD * self.station.policy_period)
         self._steps = 0
-        snapshot = self._snapshot_port.Eval(self._features_context)
-        self.task.begin(snapshot)
+        self.task.begin(self.snapshot())
         return self._observation(), {"is_success": False}
 
     def step(self, action):
@@ -227,7 +226,7 @@ class HpcTaskEnv(gym.Env):
                 return np.zeros(self.observation_space.shape), reward, False, True, info
             if k == 0 and self.controller is not None:
                 info.update(self._controller_info())
-            outcome = self.task.step(self._snapshot_port.Eval(self._features_context))
+            outcome = self.task.step(self.snapshot())
             reward += outcome.reward
             truncated = not outcome.terminated and self._steps >= self.max_episode_steps
             if outcome.terminated or truncated:
@@ -275,6 +274,11 @@ class HpcTaskEnv(gym.Env):
         """(arm q, residual) putting the ee at the pose, from the ready pose's branch."""
         return solve_ik(self._ik_plant, self._ik_context, *self._ik_args,
                         RigidTransform(RotationMatrix(rotation), position), scene.READY_Q)
+
+    def snapshot(self):
+        """The world as the task sees it now (a tasks.features.Snapshot: the hand, the fingers,
+        the box, the destination, touch): what its rewards and success are computed from."""
+        return self._snapshot_port.Eval(self._features_context)
 
     def _observation(self) -> np.ndarray:
         return np.array(self._observation_port.Eval(self.context), dtype=np.float64)

@@ -39,6 +39,14 @@ def episode_outcome(info: dict, truncated: bool) -> str:
     return "time limit" if truncated else "ended"
 
 
+def count_outcomes(labels) -> dict[str, int]:
+    """label -> how many episodes ended so, the most frequent first (ties by label)."""
+    counts: dict[str, int] = {}
+    for label in labels:
+        counts[label] = counts.get(label, 0) + 1
+    return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
+
+
 def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> dict:
     """Run `episodes` episodes with action = policy(obs); episode k resets with seed + k.
 
@@ -50,7 +58,7 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
     """
     check_episodes_and_seed(episodes, seed)
     returns, lengths, successes, sim_errors = [], [], [], 0
-    outcomes: dict[str, int] = {}
+    outcomes: list[str] = []
     velocities: list[list[float]] = []
     for k in range(episodes):
         obs, info = env.reset(seed=seed + k)
@@ -68,8 +76,7 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
         returns.append(total)
         lengths.append(length)
         sim_errors += bool(info.get("sim_error"))
-        outcome = episode_outcome(info, bool(truncated))
-        outcomes[outcome] = outcomes.get(outcome, 0) + 1
+        outcomes.append(episode_outcome(info, bool(truncated)))
         if "is_success" in info:
             successes.append(float(bool(info["is_success"])))
         if on_episode is not None:
@@ -83,7 +90,7 @@ def evaluate_policy(env, policy, episodes: int, seed: int, on_episode=None) -> d
         "std_return": float(np.std(returns)),
         "mean_length": float(np.mean(lengths)),
         "sim_errors": sim_errors,
-        "outcomes": dict(sorted(outcomes.items(), key=lambda item: (-item[1], item[0]))),
+        "outcomes": count_outcomes(outcomes),
         "returns": [float(r) for r in returns],
         **speed,
     }
