@@ -21,8 +21,10 @@ between keep their shipped meta-policies): does another releasing change where t
 --hold-while-faster-than V asks whether letting go while the hand moves is the cause: the
 composed gripper command is kept from opening (clamped at 0, the finger command holds) while
 the box is in the hand, within HOLD_RADIUS of the destination (xy), above its resting height,
-and the hand moved faster than V m/s over the last step. It wraps the top ActionSquash's
-deterministic output in this process only (a probe, not a controller the project ships).
+and the hand moved faster than V m/s over the last step. --hold-until-within D asks whether
+letting go too far out is: the same hold while the box is farther than D m (xy) from the
+destination. Both wrap the top ActionSquash's deterministic output in this process only (a
+probe, not a controller the project ships).
 """
 
 from __future__ import annotations
@@ -61,21 +63,20 @@ def install_gripper_hold() -> None:
     blocks.ActionSquash._calc_mean = held
 
 
-def run_episode(env, policy, seed: int, hold_speed: float | None = None) -> dict:
+def run_episode(env, policy, seed: int, hold_speed: float | None = None, hold_xy: float | None = None) -> dict:
     base = env.unwrapped
     period = base.station.policy_period
-
-    def snapshot():
-        return base.snapshot()
-
+    snapshot = base.snapshot
     obs, _ = env.reset(seed=seed)
     snap = snapshot()
     touching, let_go, steps, done, truncated, info = bool(snap.touch), None, 0, False, False, {}
     previous_ee, hand_speed = np.array(snap.ee_position), 0.0
     while not done:
-        if hold_speed is not None:
-            _HOLD["on"] = bool(snap.touch and hand_speed > hold_speed and snap.object_position[2] > scene.BOX_REST_Z
-                               and np.linalg.norm(snap.object_position[:2] - snap.destination[:2]) < HOLD_RADIUS)
+        if hold_speed is not None or hold_xy is not None:
+            xy = np.linalg.norm(snap.object_position[:2] - snap.destination[:2])
+            _HOLD["on"] = bool(snap.touch and snap.object_position[2] > scene.BOX_REST_Z and xy < HOLD_RADIUS
+                               and (hold_speed is None or hand_speed > hold_speed)
+                               and (hold_xy is None or xy > hold_xy))
         obs, _, terminated, truncated, info = env.step(policy(obs))
         steps, done = steps + 1, terminated or truncated
         snap = snapshot()
@@ -150,6 +151,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", help="write the episodes and medians here")
     parser.add_argument("--hold-while-faster-than", type=float, metavar="V", dest="hold_speed",
                         help="keep the gripper from opening near the destination while the hand moves faster (m/s)")
+    parser.add_argument("--hold-until-within", type=float, metavar="D", dest="hold_xy",
+                        help="keep the gripper from opening while the box is farther than D m (xy) from the destination")
     parser.add_argument("--primitive", action="append", default=[], metavar="NAME=DIR",
                         help="a level-1 primitive from checkpoint DIR instead of the shipped one (repeatable)")
     args = parser.parse_args(argv)
@@ -161,11 +164,14 @@ def main(argv=None) -> int:
     if args.hold_speed is not None:
         if not args.hold_speed >= 0:
             parser.error(f"--hold-while-faster-than must be >= 0 m/s, got {args.hold_speed}")
+    if args.hold_xy is not None and not 0 < args.hold_xy < HOLD_RADIUS:
+        parser.error(f"--hold-until-within must be in (0, {HOLD_RADIUS}) m, got {args.hold_xy}")
+    if args.hold_speed is not None or args.hold_xy is not None:
         install_gripper_hold()
     policy, env = load(args.checkpoint, replacements)
     names = getattr(env.unwrapped, "weight_names", None)
     try:
-        records = [run_episode(env, policy, args.seed + k, args.hold_speed) for k in range(args.episodes)]
+        records = [run_episode(env, policy, args.seed + k, args.hold_speed, args.hold_xy) for k in range(args.episodes)]
     finally:
         env.close()
     outcomes = count_outcomes(r["outcome"] for r in records)
@@ -173,6 +179,7 @@ def main(argv=None) -> int:
               "failure": [r for r in records if r["outcome"] != "success"]}
     summary = {name: {"episodes": len(group), **medians(group)} for name, group in groups.items()}
     held = "" if args.hold_speed is None else f", the gripper held near the destination above {args.hold_speed} m/s"
+    held += "" if args.hold_xy is None else f", the gripper held until within {args.hold_xy * 100:g} cm"
     held += "".join(f", {name} from {path}" for name, path in replacements.items())
     print(f"{args.checkpoint}: {args.episodes} deterministic episodes, seeds {args.seed}..{args.seed + args.episodes - 1}{held}")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in outcomes.items()))
@@ -197,7 +204,8 @@ def main(argv=None) -> int:
         print(f"  seed {r['seed']}: {r['outcome']} after {r['steps']} steps, let go at step {r['let_go_step']}: {detail}")
     if args.json:
         write_json(args.json, {"checkpoint": args.checkpoint, "episodes": args.episodes, "seed": args.seed,
-                               "hold_while_faster_than": args.hold_speed, "primitives": replacements,
+                               "hold_while_faster_than": args.hold_speed, "hold_until_within": args.hold_xy,
+                               "primitives": replacements,
                                "outcomes": outcomes, "medians": summary, "records": records,
                                "run": "benchmarks/release_errors.py " + " ".join(sys.argv[1:])})
         print(f"wrote {args.json}")
