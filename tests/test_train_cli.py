@@ -280,6 +280,20 @@ def test_publish_ships_a_run_and_reevaluate_rewrites_only_the_evaluation(config_
     capsys.readouterr()
 
 
+
+@pytest.mark.parametrize("success, panels", [("", 2), ("1", 3)])
+def test_the_curve_has_a_success_panel_only_where_the_task_reports_success(success, panels, tmp_path, monkeypatch):
+    """Pendulum and the locomotion tasks report no success: return and Q only."""
+    from hpc_drake.rl import publish
+
+    header = "env_steps,episodes,episode_return,episode_length,success,q,q_max,q_bound\n"
+    csv_path = tmp_path / "progress.csv"
+    csv_path.write_text(header + "".join(f"{k * 100},{k},{-k},100,{success},1.0,2.0,3.0\n" for k in range(1, 5)))
+    drawn = []
+    monkeypatch.setattr(publish, "save_figure", lambda fig, path: drawn.append(len(fig.axes)))
+    publish.plot_curve(csv_path, tmp_path / "curve.png", "t")
+    assert drawn == [panels]
+
 # -- a real hpc_drake env ---------------------------------------------------------------------
 def test_meta_sac_trains_on_picking_and_its_policy_is_the_picking_meta_policy(tmp_path):
     """A few hundred meta-SAC steps on the real env (meta mode, scripted primitives): the

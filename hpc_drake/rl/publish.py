@@ -52,7 +52,8 @@ def copy_atomically(source: Path, destination: Path) -> None:
 
 
 def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> None:
-    """Return (moving average over `window` episodes) and success rate against env steps."""
+    """Return (moving average over `window` episodes), the success rate where the task reports
+    success, and Q against its bound where logged, against env steps."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -65,27 +66,32 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
         raise ValueError(f"{csv_path}: no training episodes logged")
     steps = np.array([float(r["env_steps"]) for r in rows])
     returns = np.array([float(r["episode_return"]) for r in rows])
+    # a task without success (the locomotion tasks: info has no is_success) gets no success panel
+    has_success = any(r["success"] not in ("", None) for r in rows)
     success = np.array([float(r["success"] or 0) for r in rows])
     kernel = np.ones(min(window, len(rows))) / min(window, len(rows))
     q_rows = [(float(r["env_steps"]), float(r["q"]), float(r["q_max"]), float(r["q_bound"])) for r in rows
               if r.get("q_max") and r.get("q_bound")]
-    fig, axes = plt.subplots(3 if q_rows else 2, 1, figsize=(7, 7.5 if q_rows else 5), sharex=True)
-    ax1, ax2 = axes[:2]
+    panels = 1 + has_success + bool(q_rows)
+    fig, axes = plt.subplots(panels, 1, figsize=(7, 1.5 + 2.0 * panels), sharex=True, squeeze=False)
+    axes = list(axes[:, 0])
+    ax1 = axes[0]
     ax1.plot(steps, returns, color="0.8", lw=0.8, label="episode")
     ax1.plot(steps[len(kernel) - 1:], np.convolve(returns, kernel, "valid"), label=f"mean of {len(kernel)}")
     ax1.set_ylabel("return")
     ax1.legend(loc="lower right")
-    ax2.plot(steps[len(kernel) - 1:], np.convolve(success, kernel, "valid"))
-    ax2.set_ylabel("success rate (training)")
-    ax2.set_ylim(-0.05, 1.05)
+    if has_success:
+        axes[1].plot(steps[len(kernel) - 1:], np.convolve(success, kernel, "valid"))
+        axes[1].set_ylabel("success rate (training)")
+        axes[1].set_ylim(-0.05, 1.05)
     if q_rows:  # an overestimating critic shows as q_max above the bound
         q_steps, q_mean, q_max, q_bound = np.array(q_rows).T
-        axes[2].plot(q_steps, q_mean, lw=0.8, label="mean Q estimate")
-        axes[2].plot(q_steps, q_max, lw=0.8, label="largest Q estimate")
-        axes[2].plot(q_steps, q_bound, lw=0.8, color="k", ls="--", label="bound from the returns seen")
-        axes[2].set_yscale("symlog", linthresh=10.0)
-        axes[2].set_ylabel("Q")
-        axes[2].legend(loc="lower right")
+        axes[-1].plot(q_steps, q_mean, lw=0.8, label="mean Q estimate")
+        axes[-1].plot(q_steps, q_max, lw=0.8, label="largest Q estimate")
+        axes[-1].plot(q_steps, q_bound, lw=0.8, color="k", ls="--", label="bound from the returns seen")
+        axes[-1].set_yscale("symlog", linthresh=10.0)
+        axes[-1].set_ylabel("Q")
+        axes[-1].legend(loc="lower right")
     axes[-1].set_xlabel("env steps")
     fig.suptitle(title)
     save_figure(fig, png_path)
