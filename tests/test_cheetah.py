@@ -290,9 +290,28 @@ def test_bad_episode_length_gives_a_one_line_error():
     assert "\n" not in str(error.value)
 
 
-def test_meta_without_trained_primitives_names_the_fix():
-    with pytest.raises(CheckpointError, match="placeholder"):
-        gym.make(JOG, mode="meta")  # no trained primitives shipped yet
+def test_meta_by_default_composes_the_shipped_primitives(envs):
+    """primitives=None: training/checkpoints/cheetah_walk/, cheetah_run/; all weight on one of
+    them applies that checkpoint's own tanh(mean)."""
+    import torch
+
+    from hpc_drake.checkpoints import default_checkpoint_dir, load_policy
+
+    env = envs(JOG, mode="meta", deterministic=True)
+    obs, _ = env.reset(seed=3)
+    for name, weights in ((tasks.WALK, [1.0, 0.0]), (tasks.RUN, [0.0, 1.0])):
+        module, _ = load_policy(default_checkpoint_dir(name), kind="primitive")
+        with torch.no_grad():
+            mean = module(torch.as_tensor(obs, dtype=torch.float32))[0].double().numpy()
+        obs_next, _, _, _, info = env.step(np.array(weights))
+        np.testing.assert_allclose(info["action"], np.tanh(mean), atol=1e-5)
+        obs = obs_next
+
+
+def test_meta_with_a_missing_checkpoint_names_it(tmp_path):
+    missing = tmp_path / "none"
+    with pytest.raises(CheckpointError, match=f"checkpoint directory {missing} does not exist"):
+        gym.make(JOG, mode="meta", primitives={tasks.WALK: str(missing)})
 
 
 def test_the_configs_load_and_fit_their_envs():

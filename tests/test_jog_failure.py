@@ -21,12 +21,22 @@ def test_overlap_coefficient_by_hand():
     assert jog_failure.overlap_coefficient(a, np.array([1.2, 3.2]), edges) == pytest.approx(0.5)
 
 
+def test_precision_shares_by_hand():
+    # one step, two primitives, two dims: w = (0.5, 0.5), stds (1, 2) on dim 0 and (1, 1) on dim 1
+    shares = jog_failure.precision_shares(np.array([[0.5, 0.5]]), np.array([[[1.0, 1.0], [2.0, 1.0]]]))
+    np.testing.assert_allclose(shares[0], [[0.8, 0.5], [0.2, 0.5]])  # 0.5 / (0.5 + 0.125) = 0.8
+
+
+def test_weights_parse_sorted_with_both_primitives_alone():
+    assert jog_failure.parse_weights("1,0.5,0,0.5") == (0.0, 0.5, 1.0)
+
+
 def test_fixed_weights_put_one_minus_w_on_walking_and_w_on_running():
     np.testing.assert_allclose(jog_failure.fixed_weight_policy(0.3, 2)(None), [0.7, 0.3], rtol=1e-6)
 
 
 def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_path):
-    result, runs, samples = jog_failure.measure([], None, JOG, episodes=1, seed=7, weight_steps=3,
+    result, runs, samples = jog_failure.measure([], None, JOG, episodes=1, seed=7, weights=(0.0, 0.5, 1.0),
                                                 env_kwargs={"primitives": "placeholder", "max_episode_steps": 6},
                                                 log=lambda line: None)
     assert [row["w_run"] for row in result["speed_vs_weight"]] == [0.0, 0.5, 1.0]
@@ -35,6 +45,8 @@ def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_p
     for row in result["speed_vs_weight"]:
         assert row["mean_length"] == 6
         np.testing.assert_allclose(row["mean_weights"], [1 - row["w_run"], row["w_run"]], atol=1e-6)
+        np.testing.assert_allclose(row["mean_primitive_std"], [0.5, 0.5])  # the placeholders' constant std
+        np.testing.assert_allclose(row["mean_precision_share"], [1 - row["w_run"], row["w_run"]], atol=1e-9)
     assert samples["walk"].shape == (6, 6)  # six steps x the six actuated hinges
     assert result["joints"] == ["bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"]
     jog_failure.plot_speed_vs_weight(result, result["targets"], tmp_path / "speed.png")
@@ -46,12 +58,13 @@ def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_p
     for name in ("speed.png", "episode.png", "joints.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     summary = (tmp_path / "summary.md").read_text()
-    assert "| 0.50 |" in summary and "the command" in summary
+    assert "| 0.5 |" in summary and "the command" in summary
 
 
 @pytest.mark.parametrize("argv, match", [
     (["--meta", "no/such/dir"], "no/such/dir: not a policy checkpoint"),
-    (["--weight-steps", "1"], "--weight-steps must be >= 2"),
+    (["--weights", "0,0.5"], "--weights must lie in [0, 1] and include 0 and 1"),
+    (["--weights", "0,x,1"], "--weights must be comma-separated numbers"),
     (["--episodes", "0"], "episodes must be a whole number >= 1"),
 ])
 def test_bad_input_gives_one_line_errors_before_any_episode(argv, match, capsys, tmp_path):

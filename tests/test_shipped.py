@@ -10,16 +10,40 @@ import pytest
 
 import hpc_drake  # noqa: F401
 from hpc_drake.checkpoints import DEFAULT_CHECKPOINT_ROOT, default_checkpoint_dir, load_policy
+from hpc_drake.cheetah.registration import CHEETAH_ENV_IDS
 from hpc_drake.envs import TASK_ENV_IDS
+from hpc_drake.humanoid.registration import HUMANOID_ENV_IDS
 from hpc_drake.rl.envutil import ActionMap, policy_fn
 from hpc_drake.tasks.spec import get_task
 
 SHIPPED = [task for task in TASK_ENV_IDS if (default_checkpoint_dir(task) / "policy.json").exists()]
+# the locomotion primitives (env id -> task): no success, a target speed instead
+LOCOMOTION = {env_id: task for env_id, task in {**CHEETAH_ENV_IDS, **HUMANOID_ENV_IDS}.items()
+              if (default_checkpoint_dir(task) / "policy.json").exists()}
 
 
 def test_something_is_shipped_or_nothing_claims_to_be():
     evaluations = list(default_checkpoint_dir("x").parent.glob("*/policy.json"))
-    assert len(evaluations) == len(SHIPPED)
+    assert len(evaluations) == len(SHIPPED) + len(LOCOMOTION)
+
+
+@pytest.mark.parametrize("env_id", LOCOMOTION)
+def test_a_shipped_locomotion_primitive_holds_its_target_speed(env_id):
+    """Over a held-out episode's steps 100-300 (after the start), the mean forward speed is within
+    0.2 m/s of the task's target (the shipped evaluations: 1.02 of 1.0, 3.99 of 4.0)."""
+    task = LOCOMOTION[env_id]
+    module, meta = load_policy(default_checkpoint_dir(task), kind="primitive", task=task)
+    assert meta["extra"]["env_id"] == env_id
+    env = gym.make(env_id, max_episode_steps=300)
+    act = policy_fn(module, "primitive", ActionMap(env.action_space, "primitive"))
+    obs, _ = env.reset(seed=100_000)
+    speeds = []
+    for _ in range(300):
+        obs, _, _, _, info = env.step(act(obs))
+        speeds.append(info["x_velocity"])
+    target = env.unwrapped.task_spec.target_velocity
+    assert abs(np.mean(speeds[100:]) - target) < 0.2, f"{task}: {np.mean(speeds[100:]):.2f} m/s, target {target}"
+    env.close()
 
 
 @pytest.mark.parametrize("task", SHIPPED)

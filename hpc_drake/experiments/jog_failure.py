@@ -1,7 +1,7 @@
 """The paper's failure case measured: can a meta-policy compose walking and running into a jog?
 
     python -m hpc_drake.experiments.jog_failure --meta RUN/best [RUN/best ...] [--flat RUN/best]
-        [--env hpc_drake/CheetahJog-v0] [--episodes 5] [--seed 100000] [--weight-steps 11]
+        [--env hpc_drake/CheetahJog-v0] [--episodes 5] [--seed 100000] [--weights W,W,...]
         [--out training/experiments/humanoid]
 
 Every episode is deterministic (the composed Gaussian's mean; a flat policy's tanh(mean)) and
@@ -9,8 +9,9 @@ resets with a held-out seed SEED + k (training resets with seeds >= 2**30, the p
 evaluations with 0 .. eval_episodes). Measured on the jog env (its target between the walk's
 and the run's):
 1. speed against fixed weights: weights (1 - w, w) over (walk, run) held for whole episodes,
-   w = 0, 1/(N-1), ..., 1; the forward speed each gives (the speeds a composition of the two
-   can hold). w = 0 is the walking primitive alone and w = 1 the running one (the meta env
+   w in --weights (DEFAULT_WEIGHTS: tenths, and finer near 1, where the speed changes: eq. (2)
+   weighs each primitive by w / std^2, and the walking primitive's smaller std keeps its gait
+   up to large w); the forward speed each gives (the speeds a composition of the two can hold). w = 0 is the walking primitive alone and w = 1 the running one (the meta env
    replays the flat primitive exactly there, a test in tests/test_cheetah.py).
 2. each trained jog meta-policy (--meta, one per training seed): its speed and return over
    the episodes, and its first episode's speed and weights per step.
@@ -39,6 +40,7 @@ from hpc_drake.rl.envutil import ActionMap, make_env, policy_fn
 DEFAULT_ENV = "hpc_drake/CheetahJog-v0"
 DEFAULT_SEED = 100_000  # held out: publish's evaluation seeds
 HISTOGRAM_BINS = 60
+DEFAULT_WEIGHTS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.975, 0.99, 1.0)
 SMOOTHING_S = 1.0  # the speed trace's moving average (a stride is a fraction of a second)
 
 
@@ -56,8 +58,16 @@ def joint_velocity_columns(env) -> tuple[list[int], list[str]]:
 
 def run_episodes(env, policy, episodes: int, seed: int, columns) -> dict:
     """Deterministic episodes: per-episode returns and lengths, every step's forward velocity,
-    weights (meta mode) and actuated joint velocities (the observation the step ended in)."""
-    returns, lengths, velocities, weights, joints = [], [], [], [], []
+    weights and each primitive's std (meta mode: read from the controller's primitive systems,
+    on the observation the step's weights were chosen on) and the actuated joints' velocities
+    (the observation the step ended in)."""
+    base = env.unwrapped
+    primitive_ports = []
+    if getattr(base, "controller", None) is not None:
+        for name in base.primitive_names:
+            system = base.controller.GetSubsystemByName(f"{name}_primitive")
+            primitive_ports.append((system.GetOutputPort("action_std"), system))
+    returns, lengths, velocities, weights, stds, joints = [], [], [], [], [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
         total, done, v, w = 0.0, False, [], []
@@ -68,13 +78,35 @@ def run_episodes(env, policy, episodes: int, seed: int, columns) -> dict:
             v.append(float(info["x_velocity"]))
             if "weights" in info:
                 w.append(np.asarray(info["weights"], float))
+                stds.append([port.Eval(system.GetMyContextFromRoot(base.context)).copy()
+                             for port, system in primitive_ports])
             joints.append(np.asarray(obs, float)[columns])
         returns.append(total)
         lengths.append(len(v))
         velocities.append(v)
         weights.append(np.array(w))
     return {"returns": returns, "lengths": lengths, "velocities": velocities, "weights": weights,
-            "joint_velocities": np.array(joints)}
+            "primitive_stds": np.array(stds), "joint_velocities": np.array(joints)}
+
+
+def precision_shares(weights: np.ndarray, stds: np.ndarray) -> np.ndarray:
+    """(steps, primitives, dims): each primitive's share w_i / s_i^2 / sum_j w_j / s_j^2 of eq.
+    (2)'s precision on each action dim (how much of the composed mean is its mean), from the
+    weights (steps, primitives) and the primitives' stds (steps, primitives, dims)."""
+    precision = np.asarray(weights, float)[:, :, None] / np.square(np.asarray(stds, float))
+    return precision / precision.sum(axis=1, keepdims=True)
+
+
+def parse_weights(text: str) -> tuple[float, ...]:
+    """--weights: comma-separated numbers in [0, 1], 0 and 1 among them (the primitives alone,
+    whose gaits the joint-velocity comparison uses); sorted, duplicates dropped."""
+    try:
+        weights = sorted({float(w) for w in text.split(",")})
+    except ValueError:
+        raise ValueError(f"--weights must be comma-separated numbers, got {text!r}") from None
+    if not all(0.0 <= w <= 1.0 for w in weights) or weights[0] != 0.0 or weights[-1] != 1.0:
+        raise ValueError(f"--weights must lie in [0, 1] and include 0 and 1, got {text!r}")
+    return tuple(weights)
 
 
 def fixed_weight_policy(w_run: float, size: int):
@@ -92,6 +124,10 @@ def summarise(run: dict) -> dict:
         all_weights = np.concatenate([w for w in run["weights"] if len(w)])
         record["mean_weights"] = [float(x) for x in all_weights.mean(axis=0)]
         record["weights_std"] = [float(x) for x in all_weights.std(axis=0)]
+        stds = run["primitive_stds"]
+        record["mean_primitive_std"] = [float(x) for x in stds.mean(axis=(0, 2))]  # per primitive
+        # each primitive's share of the composed mean, averaged over steps and dims
+        record["mean_precision_share"] = [float(x) for x in precision_shares(all_weights, stds).mean(axis=(0, 2))]
     return record
 
 
@@ -128,7 +164,7 @@ def plot_speed_vs_weight(result: dict, targets: dict, path: Path) -> None:
     from hpc_drake.rl.publish import save_figure
 
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, (ax, share_ax) = plt.subplots(2, 1, sharex=True, figsize=(7, 6.2), height_ratios=(2.2, 1))
     sweep = result["speed_vs_weight"]
     w = np.array([row["w_run"] for row in sweep])
     mean = np.array([row["speed"]["mean"] for row in sweep])
@@ -147,11 +183,17 @@ def plot_speed_vs_weight(result: dict, targets: dict, path: Path) -> None:
                             ("run target", targets["run"], ":")):
         ax.axhline(v, color="grey", linestyle=style, linewidth=1)
         ax.text(1.01, v, label, transform=ax.get_yaxis_transform(), fontsize=8, va="center")
-    ax.set_xlabel("weight on the running primitive (1 - weight on walking)")
     ax.set_ylabel("forward speed (m/s)")
     ax.set_title("Speeds a composition of walking and running holds", fontsize=10, loc="left")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
+    share = np.array([row["mean_precision_share"][-1] for row in sweep])
+    share_ax.plot(w, share, marker="o", color="C0")
+    share_ax.plot([0, 1], [0, 1], color="grey", linewidth=0.8, linestyle=":")
+    share_ax.set_ylim(-0.05, 1.05)
+    share_ax.set_ylabel("running's share\nof the mean (eq. 2)")
+    share_ax.set_xlabel("weight on the running primitive (1 - weight on walking)")
+    share_ax.grid(alpha=0.3)
     save_figure(fig, path)
 
 
@@ -212,7 +254,7 @@ def plot_joint_velocities(samples: dict[str, np.ndarray], names: list[str], over
 
 
 # ---- the measurement ---------------------------------------------------------------------------------
-def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weight_steps: int, env_kwargs=None,
+def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weights=DEFAULT_WEIGHTS, env_kwargs=None,
             log=print) -> tuple:
     """Run every measurement of the module doc; (result JSON, per-step runs, joint-velocity
     samples). env_kwargs: more kwargs of the fixed-weights env (e.g. primitives)."""
@@ -224,7 +266,7 @@ def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weight_s
               "primitives": list(base.primitive_names), "joints": joint_names, "speed_vs_weight": [], "meta": {}}
     runs = {}
     try:
-        for w_run in np.linspace(0.0, 1.0, weight_steps):
+        for w_run in weights:
             run = run_episodes(env, fixed_weight_policy(float(w_run), len(base.primitive_names)), episodes, seed,
                                columns)
             result["speed_vs_weight"].append({"w_run": float(w_run), **summarise(run)})
@@ -284,23 +326,27 @@ def write_summary(result: dict, path: Path, command: str) -> None:
              f"deterministic episodes each, held-out seeds {result['seed']}..{result['seed'] + result['episodes'] - 1}.",
              "", "Made by:", "", "    " + command, "",
              "## Fixed weights (1 - w, w) over (walk, run)", "",
-             "| w (run) | speed (m/s) | episodes' std | within an episode | return |", "|---|---|---|---|---|"]
+             "| w (run) | speed (m/s) | episodes' std | within an episode | return | running's share of the "
+             "mean (eq. 2) |", "|---|---|---|---|---|---|"]
     for row in result["speed_vs_weight"]:
         s = row["speed"]
-        lines.append(f"| {row['w_run']:.2f} | {s['mean']:.2f} | {s['episode_std']:.2f} | "
-                     f"{s['within_episode_std']:.2f} | {row['mean_return']:.0f} |")
+        lines.append(f"| {row['w_run']:.3g} | {s['mean']:.2f} | {s['episode_std']:.2f} | "
+                     f"{s['within_episode_std']:.2f} | {row['mean_return']:.0f} | {row['mean_precision_share'][-1]:.2f} |")
+    walk_std, run_std = result["speed_vs_weight"][0]["mean_primitive_std"]
+    lines += ["", f"The primitives' std (pre-tanh, mean over the dims and the steps of the walk at w = 0): "
+              f"walking {walk_std:.3f}, running {run_std:.3f}."]
     lines += ["", "## Trained jog policies", "",
-              "| policy | speed (m/s) | episodes' std | within an episode | return (std) | mean run weight |",
-              "|---|---|---|---|---|---|"]
+              "| policy | speed (m/s) | episodes' std | within an episode | return (std) | mean run weight | "
+              "running's share of the mean |", "|---|---|---|---|---|---|---|"]
     for name, m in result["meta"].items():
         s = m["speed"]
         lines.append(f"| meta-SAC {name} | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f}"
                      f" | {m['mean_return']:.0f} ({m['std_return']:.0f}) | {m['mean_weights'][-1]:.2f} "
-                     f"(std {m['weights_std'][-1]:.2f}) |")
+                     f"(std {m['weights_std'][-1]:.2f}) | {m['mean_precision_share'][-1]:.2f} |")
     if result.get("flat"):
         f, s = result["flat"], result["flat"]["speed"]
         lines.append(f"| flat SAC | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f} | "
-                     f"{f['mean_return']:.0f} ({f['std_return']:.0f}) | - |")
+                     f"{f['mean_return']:.0f} ({f['std_return']:.0f}) | - | - |")
     if "joint_velocity_overlap_with_flat_jog" in result:
         joints = result["joints"]
         lines += ["", "## Joint velocities: overlap with the flat jog's distribution (1 = the same)", "",
@@ -323,13 +369,14 @@ def main(argv=None) -> int:
     parser.add_argument("--env", default=DEFAULT_ENV, help=f"the jog env (default {DEFAULT_ENV})")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
-    parser.add_argument("--weight-steps", type=int, default=11, help="fixed weights w = 0, 1/(N-1), ..., 1")
+    parser.add_argument("--weights", default=",".join(f"{w:g}" for w in DEFAULT_WEIGHTS),
+                        help="the fixed weights w on running, comma-separated, 0 and 1 among them "
+                             "(default: %(default)s)")
     parser.add_argument("--out", default="training/experiments/humanoid")
     args = parser.parse_args(argv)
     try:  # every input checked before the first episode
         check_episodes_and_seed(args.episodes, args.seed)
-        if args.weight_steps < 2:
-            raise ValueError(f"--weight-steps must be >= 2 (w = 0 and 1), got {args.weight_steps}")
+        weights = parse_weights(args.weights)
         for directory in [*args.meta, *([args.flat] if args.flat else [])]:
             if not (Path(directory) / "policy.json").is_file():
                 raise ValueError(f"{directory}: not a policy checkpoint (no policy.json)")
@@ -339,7 +386,7 @@ def main(argv=None) -> int:
         print(f"jog_failure: error: {error}", file=sys.stderr)
         return 2
     command = "python -m hpc_drake.experiments.jog_failure " + " ".join(sys.argv[1:] if argv is None else argv)
-    result, runs, samples = measure(args.meta, args.flat, args.env, args.episodes, args.seed, args.weight_steps)
+    result, runs, samples = measure(args.meta, args.flat, args.env, args.episodes, args.seed, weights)
     result["command"] = command
     write_json(out / "jog_failure.json", result)
     period = result["policy_period"]
