@@ -44,7 +44,24 @@ def _score(result: dict) -> tuple[float, float]:
 
 
 def _summary(result: dict) -> dict:
-    return {k: result[k] for k in ("episodes", "seed", "success_rate", "mean_return", "mean_length")}
+    summary = {k: result[k] for k in ("episodes", "seed", "success_rate", "mean_return", "mean_length")}
+    if "speed" in result:  # a locomotion task: its forward speed (rl.evaluate.speed_summary)
+        summary["speed"] = {k: result["speed"][k] for k in ("mean", "episode_std", "within_episode_std")}
+    return summary
+
+
+def _score_text(result: dict) -> str:
+    """The success rate, or for a task without success its mean return (and speed)."""
+    if result["success_rate"] is not None:
+        return f"{result['success_rate']:.3f}"
+    speed = f", {result['speed']['mean']:.3f} m/s" if "speed" in result else ""
+    return f"return {result['mean_return']:.1f}{speed}"
+
+
+def _spread(values) -> dict:
+    values = np.array(values, dtype=float)
+    return {"mean": float(values.mean()), "min": float(values.min()), "max": float(values.max()),
+            "per_seed": values.tolist()}
 
 
 def select(task: str, run_dirs, selection_episodes: int = 40, held_out_episodes: int = 100) -> dict:
@@ -57,17 +74,22 @@ def select(task: str, run_dirs, selection_episodes: int = 40, held_out_episodes:
         selection, chosen = max(scored, key=lambda pair: _score(pair[0]))
         runs.append({"run": str(run_dir), "which": chosen.name, "q_over_bound": q_over_bound(run_dir),
                      "selection": {e.name: _summary(r) for r, e in scored}, "chosen": str(chosen)})
-        rates = ", ".join(f"{e.name} {r['success_rate']:.3f}" for r, e in scored)
+        rates = ", ".join(f"{e.name} {_score_text(r)}" for r, e in scored)
         print(f"{run_dir}: {rates} on {selection_episodes} selection episodes -> {chosen.name}", flush=True)
     ship = max(range(len(runs)), key=lambda i: _score(runs[i]["selection"][runs[i]["which"]]))
     for run in runs:
         run["held_out"] = _summary(evaluate_checkpoint(run["chosen"], held_out_episodes, HELD_OUT_SEED))
-        print(f"{run['chosen']}: {run['held_out']['success_rate']:.3f} on {held_out_episodes} held-out episodes",
+        print(f"{run['chosen']}: {_score_text(run['held_out'])} on {held_out_episodes} held-out episodes",
               flush=True)
-    rates = np.array([r["held_out"]["success_rate"] for r in runs], dtype=float)
-    return {"task": task, "runs": runs, "shipped": runs[ship]["chosen"],
-            "held_out_success": {"mean": float(rates.mean()), "min": float(rates.min()), "max": float(rates.max()),
-                                 "per_seed": rates.tolist()}}
+    report = {"task": task, "runs": runs, "shipped": runs[ship]["chosen"]}
+    held_out = [r["held_out"] for r in runs]
+    if all(r["success_rate"] is not None for r in held_out):
+        report["held_out_success"] = _spread([r["success_rate"] for r in held_out])
+    else:  # a task without success (locomotion): returns, and speeds where reported
+        report["held_out_return"] = _spread([r["mean_return"] for r in held_out])
+        if all("speed" in r for r in held_out):
+            report["held_out_speed"] = _spread([r["speed"]["mean"] for r in held_out])
+    return report
 
 
 def main(argv=None) -> int:
@@ -87,8 +109,9 @@ def main(argv=None) -> int:
     report = select(args.task, args.run_dirs, args.selection_episodes, args.held_out_episodes)
     if args.json:
         write_json(args.json, report)
-    print(f"{args.task}: ship {report['shipped']}; held-out success over seeds "
-          f"{report['held_out_success']['per_seed']}")
+    measure = "held_out_success" if "held_out_success" in report else "held_out_return"
+    print(f"{args.task}: ship {report['shipped']}; {measure.replace('_', ' ')} over seeds "
+          f"{report[measure]['per_seed']}")
     for run in report["runs"]:
         ratios = {k: None if v is None else round(v, 3) for k, v in run["q_over_bound"].items()}
         print(f"  {run['run']}: largest mean Q / bound {ratios['q']}, largest single Q / bound {ratios['q_max']}")
