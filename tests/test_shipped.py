@@ -28,14 +28,16 @@ def test_something_is_shipped_or_nothing_claims_to_be():
 
 
 @pytest.mark.parametrize("env_id", LOCOMOTION)
-def test_a_shipped_locomotion_primitive_holds_its_target_speed(env_id):
+def test_a_shipped_locomotion_policy_holds_its_target_speed(env_id):
     """Over a held-out episode's steps 100-300 (after the start), the mean forward speed is within
-    0.2 m/s of the task's target (the shipped evaluations: 1.02 of 1.0, 3.99 of 4.0)."""
+    0.2 m/s of the task's target (the shipped evaluations: walk 1.02 of 1.0, run 3.99 of 4.0, the
+    jog meta-policy over them 2.53 of 2.5)."""
     task = LOCOMOTION[env_id]
-    module, meta = load_policy(default_checkpoint_dir(task), kind="primitive", task=task)
+    module, meta = load_policy(default_checkpoint_dir(task), task=task)
     assert meta["extra"]["env_id"] == env_id
-    env = gym.make(env_id, max_episode_steps=300)
-    act = policy_fn(module, "primitive", ActionMap(env.action_space, "primitive"))
+    env = gym.make(env_id, **meta["extra"]["env_kwargs"], max_episode_steps=300)
+    assert meta["kind"] == ("meta_policy" if env.unwrapped.task_spec.is_compound else "primitive")
+    act = policy_fn(module, meta["kind"], ActionMap(env.action_space, meta["kind"]))
     obs, _ = env.reset(seed=100_000)
     speeds = []
     for _ in range(300):

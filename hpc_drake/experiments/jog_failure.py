@@ -213,8 +213,13 @@ def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -
         smooth = moving_average(v, n)
         top.plot(t[len(t) - len(smooth):], smooth, color=color, linewidth=1.6, label=name)
         if len(run["weights"][0]):
-            w = run["weights"][0]
-            bottom.stairs(w[:, -1], np.arange(len(w) + 1) * period, color=color, label=name, baseline=None)
+            w = run["weights"][0][:, -1]
+            if i == 0:  # the steps' own weights of one policy: they change within a stride
+                bottom.stairs(w, np.arange(len(w) + 1) * period, color=color, alpha=0.25, linewidth=0.6,
+                              baseline=None, label=f"{name}, each step")
+            smooth_w = moving_average(w, n)
+            bottom.plot(t[len(t) - len(smooth_w):], smooth_w, color=color, linewidth=1.6,
+                        label=f"{name}, {SMOOTHING_S:g} s average")
     for v, style in ((targets["walk"], ":"), (targets["jog"], "--"), (targets["run"], ":")):
         top.axhline(v, color="grey", linestyle=style, linewidth=1)
     top.set_ylabel(f"forward speed (m/s; {SMOOTHING_S:g} s average)")
@@ -224,8 +229,9 @@ def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -
     top.grid(alpha=0.3)
     bottom.set_ylim(-0.05, 1.05)
     bottom.set_ylabel("weight on running")
+    bottom.set_title("Each meta-policy's weight on the running primitive", fontsize=10, loc="left")
     bottom.set_xlabel("time (s)")
-    bottom.legend(fontsize=8, loc="upper right")
+    bottom.legend(fontsize=7, loc="lower right", ncol=2)
     bottom.grid(alpha=0.3)
     save_figure(fig, path)
 
