@@ -66,9 +66,8 @@ def install_gripper_hold() -> None:
 def run_episode(env, policy, seed: int, hold_speed: float | None = None, hold_xy: float | None = None) -> dict:
     base = env.unwrapped
     period = base.station.policy_period
-    snapshot = base.snapshot
     obs, _ = env.reset(seed=seed)
-    snap = snapshot()
+    snap = base.snapshot()
     touching, let_go, steps, done, truncated, info = bool(snap.touch), None, 0, False, False, {}
     previous_ee, hand_speed = np.array(snap.ee_position), 0.0
     while not done:
@@ -79,7 +78,7 @@ def run_episode(env, policy, seed: int, hold_speed: float | None = None, hold_xy
                                and (hold_xy is None or xy > hold_xy))
         obs, _, terminated, truncated, info = env.step(policy(obs))
         steps, done = steps + 1, terminated or truncated
-        snap = snapshot()
+        snap = base.snapshot()
         hand_speed = float(np.linalg.norm(snap.ee_position - previous_ee) / period)
         if touching and not snap.touch:
             let_go = {

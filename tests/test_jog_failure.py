@@ -49,7 +49,7 @@ def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_p
         np.testing.assert_allclose(row["mean_precision_share"], [1 - row["w_run"], row["w_run"]], atol=1e-9)
     assert samples["walk"].shape == (6, 6)  # six steps x the six actuated hinges
     assert result["joints"] == ["bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"]
-    jog_failure.plot_speed_vs_weight(result, result["targets"], tmp_path / "speed.png")
+    jog_failure.plot_speed_vs_weight(result, tmp_path / "speed.png")
     jog_failure.plot_jog_episode({"walk": runs["walk"]}, result["targets"], 0.05, tmp_path / "episode.png")
     overlaps = {"walk": {j: 0.5 for j in result["joints"]}}
     jog_failure.plot_joint_velocities({"walk": samples["walk"], "flat SAC jog": samples["run"]}, result["joints"],

@@ -160,8 +160,10 @@ def _pyplot():
     return plt
 
 
-def plot_speed_vs_weight(result: dict, targets: dict, path: Path) -> None:
+def plot_speed_vs_weight(result: dict, path: Path) -> None:
     from hpc_drake.rl.publish import save_figure
+
+    targets = result["targets"]
 
     plt = _pyplot()
     fig, (ax, share_ax) = plt.subplots(2, 1, sharex=True, figsize=(7, 6.2), height_ratios=(2.2, 1))
@@ -312,7 +314,7 @@ def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weights=
 def _run_checkpoint(directory, episodes: int, seed: int) -> dict:
     module, metadata, env = load_checkpoint_and_env(directory)
     try:
-        kind = metadata["kind"] if isinstance(metadata, dict) else metadata.kind
+        kind = metadata["kind"]  # load_policy's metadata is a dict
         columns, _ = joint_velocity_columns(env)
         return run_episodes(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), episodes, seed, columns)
     finally:
@@ -396,7 +398,7 @@ def main(argv=None) -> int:
     result["command"] = command
     write_json(out / "jog_failure.json", result)
     period = result["policy_period"]
-    plot_speed_vs_weight(result, result["targets"], out / "speed_vs_weight.png")
+    plot_speed_vs_weight(result, out / "speed_vs_weight.png")
     plot_jog_episode({name: runs[name] for name in [*result["meta"], *(["flat SAC"] if args.flat else [])]},
                      result["targets"], period, out / "jog_episode.png")
     overlaps = result.get("joint_velocity_overlap_with_flat_jog", {})
