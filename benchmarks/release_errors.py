@@ -1,7 +1,7 @@
 """Where a policy lets go of the box, and where the box comes to rest: why a place fails.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/release_errors.py [CHECKPOINT]
-        [--episodes 100] [--seed 300000] [--json PATH]
+        [--episodes 100] [--seed 300000] [--json PATH] [PROBE OPTIONS, below]
 
 Runs an exported policy (default: the shipped pick-and-place meta-policy) deterministically, as
 `hpc-drake evaluate` does, on the diagnostic seeds 300000.. (neither selection nor held-out
@@ -14,9 +14,11 @@ within tasks.releasing.SUCCESS_XY of the destination): whether a failure is a bo
 the wrong place or one let go in the right place that slides or tips out of it tells which
 part of the hierarchy to change.
 
---primitive NAME=DIR runs the checkpoint (a meta-policy) over the level-1 primitive NAME from
-checkpoint DIR instead of the shipped one, wherever NAME is in its tree (the compounds in
-between keep their shipped meta-policies): does another releasing change where the box is let go?
+--primitive NAME=DIR runs the checkpoint (a meta-policy) over the policy NAME from checkpoint
+DIR instead of the shipped one, wherever NAME is in its tree: a level-1 primitive (the compounds
+in between keep their shipped meta-policies), or a compound's meta-policy (placing=DIR: a
+retrained placing under the shipped level 3). Does another releasing, or another placing, change
+where the box is let go?
 
 --hold-while-faster-than V asks whether letting go while the hand moves is the cause: the
 composed gripper command is kept from opening (clamped at 0, the finger command holds) while
@@ -25,6 +27,11 @@ and the hand moved faster than V m/s over the last step. --hold-until-within D a
 letting go too far out is: the same hold while the box is farther than D m (xy) from the
 destination. Both wrap the top ActionSquash's deterministic output in this process only (a
 probe, not a controller the project ships).
+
+--place-clearance M and --carry-flat M ask whether placing's reaching target lowers the box too
+early: they replace tasks.placing.PLACE_CLEARANCE (the box's height over the destination at the
+place pose) and CARRY_FLAT (the distance within which that pose stays low) in this process, for
+the policies as trained (they never saw the changed target).
 """
 
 from __future__ import annotations
@@ -41,9 +48,11 @@ import numpy as np  # noqa: E402
 from hpc_drake.rl.envutil import ActionMap, policy_fn  # noqa: E402
 from hpc_drake.rl.evaluate import count_outcomes, episode_outcome, load_checkpoint_and_env, write_json  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
+from hpc_drake.tasks import placing  # noqa: E402
 from hpc_drake.tasks.releasing import SUCCESS_XY  # noqa: E402
 
 DIAGNOSTIC_SEED = 300_000
+PLACE_POSE_LIMIT = 0.1  # m: the largest --place-clearance / --carry-flat (a pose over the table's reach)
 HOLD_RADIUS = 0.06  # m: --hold-while-faster-than acts near the destination only (not during the pick)
 _HOLD = {"on": False}
 FIELDS = ("xy_at_let_go", "xy_at_end", "height_at_let_go", "box_xy_speed_at_let_go", "hand_speed_at_let_go")
@@ -101,22 +110,34 @@ def run_episode(env, policy, seed: int, hold_speed: float | None = None, hold_xy
 
 
 def replaced_tree(task: str, replacements: dict):
-    """The policy tree of `task` with the top weights from outside (the env's action), every
-    compound below it shipped, and the level-1 primitives named in `replacements` (name ->
-    checkpoint directory) taken from there."""
+    """The policy tree of `task` with the top weights from outside (the env's action) and the
+    policies named in `replacements` (name -> checkpoint directory) taken from there: a level-1
+    primitive, or a compound's meta-policy (over its shipped children); the others shipped."""
     from hpc_drake.hierarchy import tree_from_sources
     from hpc_drake.tasks.spec import get_task
 
     def sources(name):
         found = {}
         for child in get_task(name).children:
-            if get_task(child).is_compound:
+            if child in replacements and get_task(child).is_compound:
+                found[child] = replacements[child]  # a meta-policy source for that compound
+            elif get_task(child).is_compound:
                 found[child] = sources(child) or None
             elif child in replacements:
                 found[child] = replacements[child]
         return found
 
     return tree_from_sources(task, sources(task) or None, meta_policy="input")
+
+
+def descendants(task: str) -> set:
+    """Every task below `task` in the hierarchy."""
+    from hpc_drake.tasks.spec import get_task
+
+    below = set()
+    for child in get_task(task).children:
+        below |= {child} | descendants(child)
+    return below
 
 
 def load(checkpoint, replacements: dict):
@@ -131,6 +152,10 @@ def load(checkpoint, replacements: dict):
         module.eval()
         if metadata["kind"] != "meta_policy":
             raise SystemExit(f"--primitive needs a meta-policy checkpoint; {checkpoint} is a {metadata['kind']}")
+        below = descendants(metadata["task"])
+        unknown = sorted(set(replacements) - below)
+        if unknown:
+            raise SystemExit(f"--primitive {unknown[0]}: not below {metadata['task']!r} (its tree has {sorted(below)})")
         extra = metadata["extra"]
         env = make_env(extra["env_id"], {**extra.get("env_kwargs", {}), "deterministic": True,
                                          "primitives": replaced_tree(metadata["task"], replacements)})
@@ -152,8 +177,11 @@ def main(argv=None) -> int:
                         help="keep the gripper from opening near the destination while the hand moves faster (m/s)")
     parser.add_argument("--hold-until-within", type=float, metavar="D", dest="hold_xy",
                         help="keep the gripper from opening while the box is farther than D m (xy) from the destination")
+    parser.add_argument("--place-clearance", type=float, metavar="M",
+                        help="tasks.placing.PLACE_CLEARANCE for this run (m)")
+    parser.add_argument("--carry-flat", type=float, metavar="M", help="tasks.placing.CARRY_FLAT for this run (m)")
     parser.add_argument("--primitive", action="append", default=[], metavar="NAME=DIR",
-                        help="a level-1 primitive from checkpoint DIR instead of the shipped one (repeatable)")
+                        help="a level-1 primitive or a compound's meta-policy from checkpoint DIR instead of the shipped one (repeatable)")
     args = parser.parse_args(argv)
     replacements = dict(item.split("=", 1) for item in args.primitive if "=" in item)
     if len(replacements) != len(args.primitive):
@@ -165,8 +193,16 @@ def main(argv=None) -> int:
             parser.error(f"--hold-while-faster-than must be >= 0 m/s, got {args.hold_speed}")
     if args.hold_xy is not None and not 0 < args.hold_xy < HOLD_RADIUS:
         parser.error(f"--hold-until-within must be in (0, {HOLD_RADIUS}) m, got {args.hold_xy}")
+    for name in ("place_clearance", "carry_flat"):
+        value = getattr(args, name)
+        if value is not None and not 0 <= value <= PLACE_POSE_LIMIT:
+            parser.error(f"--{name.replace('_', '-')} must be in [0, {PLACE_POSE_LIMIT}] m, got {value}")
     if args.hold_speed is not None or args.hold_xy is not None:
         install_gripper_hold()
+    if args.place_clearance is not None:
+        placing.PLACE_CLEARANCE = args.place_clearance
+    if args.carry_flat is not None:
+        placing.CARRY_FLAT = args.carry_flat
     policy, env = load(args.checkpoint, replacements)
     names = getattr(env.unwrapped, "weight_names", None)
     try:
@@ -180,6 +216,8 @@ def main(argv=None) -> int:
     held = "" if args.hold_speed is None else f", the gripper held near the destination above {args.hold_speed} m/s"
     held += "" if args.hold_xy is None else f", the gripper held until within {args.hold_xy * 100:g} cm"
     held += "".join(f", {name} from {path}" for name, path in replacements.items())
+    held += "" if args.place_clearance is None else f", PLACE_CLEARANCE {args.place_clearance}"
+    held += "" if args.carry_flat is None else f", CARRY_FLAT {args.carry_flat}"
     print(f"{args.checkpoint}: {args.episodes} deterministic episodes, seeds {args.seed}..{args.seed + args.episodes - 1}{held}")
     print("outcomes: " + ", ".join(f"{k} {v}" for k, v in outcomes.items()))
     print(f"success tolerance: the box at rest within {SUCCESS_XY * 100:.1f} cm of the destination (xy)")
@@ -204,6 +242,7 @@ def main(argv=None) -> int:
     if args.json:
         write_json(args.json, {"checkpoint": args.checkpoint, "episodes": args.episodes, "seed": args.seed,
                                "hold_while_faster_than": args.hold_speed, "hold_until_within": args.hold_xy,
+                               "place_clearance": placing.PLACE_CLEARANCE, "carry_flat": placing.CARRY_FLAT,
                                "primitives": replacements,
                                "outcomes": outcomes, "medians": summary, "records": records,
                                "run": "benchmarks/release_errors.py " + " ".join(sys.argv[1:])})

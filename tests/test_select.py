@@ -61,3 +61,13 @@ def test_a_task_without_success_is_chosen_on_return_and_reports_speed(tmp_path, 
     assert report["held_out_return"]["per_seed"] == [2000.0, 2100.0]
     assert report["held_out_speed"]["per_seed"] == [2.5, 2.625]
     assert report["runs"][1]["held_out"]["speed"]["mean"] == 2.625
+
+
+def test_a_run_without_exports_is_refused_before_any_evaluation(tmp_path, monkeypatch):
+    runs = _runs(tmp_path)
+    (tmp_path / "seed_2").mkdir()  # curves only: its policies were not kept
+    evaluated = []
+    monkeypatch.setattr(select, "evaluate_checkpoint", lambda *args: evaluated.append(args))
+    with pytest.raises(FileNotFoundError, match="seed_2: no exported policy"):
+        select.select("picking", [*runs, tmp_path / "seed_2"], 1, 1)
+    assert evaluated == []

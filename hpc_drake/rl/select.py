@@ -65,11 +65,14 @@ def _spread(values) -> dict:
 
 
 def select(task: str, run_dirs, selection_episodes: int = 40, held_out_episodes: int = 100) -> dict:
-    runs = []
-    for run_dir in map(Path, run_dirs):
+    exports_of = {}
+    for run_dir in map(Path, run_dirs):  # every run checked before the first evaluation starts
         exports = [run_dir / which for which in ("best", "last") if (run_dir / which / "policy.json").exists()]
         if not exports:
             raise FileNotFoundError(f"{run_dir}: no exported policy (best/ or last/) in this run")
+        exports_of[run_dir] = exports
+    runs = []
+    for run_dir, exports in exports_of.items():
         scored = [(evaluate_checkpoint(e, selection_episodes, SELECTION_SEED), e) for e in exports]
         selection, chosen = max(scored, key=lambda pair: _score(pair[0]))
         runs.append({"run": str(run_dir), "which": chosen.name, "q_over_bound": q_over_bound(run_dir),
