@@ -174,3 +174,20 @@ def test_grasping_pays_the_height_gain_once():
     first, second = task.step(snap(**held)), task.step(snap(**held))
     assert first.reward - second.reward == pytest.approx(grasping.LIFT_WEIGHT * 0.069)
     assert second.reward == pytest.approx(1.0 + 0.5 + 0.5)  # at the grasp, pointing down, touching
+
+
+def test_placing_pays_less_for_a_box_at_rest_off_the_centre():
+    """200 x (1 - 0.5 d / 4 cm) - 0.1 per step, at rest within releasing's tolerance; the yawed
+    variant keeps the flat bonus its experiments trained with; the success check is unchanged."""
+    rest = np.array([DEST[0], DEST[1], scene.BOX_REST_Z])
+    for name, d, expected in [("placing", 0.0, 199.9), ("placing", 0.02, 149.9), ("placing", 0.039, 102.4),
+                              ("releasing", 0.02, 199.9)]:
+        task = make_task(name)
+        task.begin(snap(box=rest + [0, 0, 0.05], touch=True))
+        outcome = task.step(snap(box=rest + [d, 0, 0], touch=False))
+        assert outcome.success and outcome.reward == pytest.approx(expected), (name, d)
+    task = make_task("placing")
+    task.begin(snap(box=rest + [0, 0, 0.05], touch=True))
+    outcome = task.step(snap(box=rest + [0.041, 0, 0], touch=False))
+    assert not outcome.success and outcome.reward == task.failure_penalty  # misplaced, as releasing
+    assert make_task("placing_yawed").precision_share == 0.0

@@ -8,6 +8,14 @@ where the picks leave it (HELD_OFFSET_*, measured).
 Its reaching target is rule-based: the ee pose holding the box PLACE_CLEARANCE above the
 destination (higher while far from it).
 
+Its success bonus falls with the distance at which the box comes to rest, by PRECISION_SHARE of
+the bonus at releasing's 4 cm tolerance (the check itself is releasing's). Placing is
+pick-and-place's second stage, whose arrivals carry a pick's momentum that placing's starts do
+not: with the same bonus anywhere within 4 cm, placing let go while the box still moved and off
+centre (1.6 cm out, at 0.11 m/s, median) and pick-and-place lost 10-17 of 100 boxes sliding out
+of the tolerance. Paying for the centre buys that margin (benchmarks/release_errors.py;
+training/README.md, "Why pick-and-place falls short").
+
 These choices beside the paper's placing, and why: docs/paper.md, section Placing.
 """
 
@@ -17,7 +25,7 @@ import numpy as np
 
 from hpc_drake.robot import scene
 from hpc_drake.tasks.base import R_DOWN, grasp_ee_position, held_offset, sample_box_xy, sample_destination
-from hpc_drake.tasks.releasing import ReleasingTask
+from hpc_drake.tasks.releasing import SUCCESS_XY, ReleasingTask, destination_xy_error
 from hpc_drake.tasks.spec import get_task
 
 MAX_STEPS = 200
@@ -41,6 +49,9 @@ PLACE_CLEARANCE = 0.01  # m
 # along a straight line that (with the momentum a pick leaves) dragged it over the table short
 # of the destination; within CARRY_FLAT the pose is low, so the box is not let go from high up.
 CARRY_SLOPE, CARRY_RISE, CARRY_FLAT = 0.5, 0.06, 0.05  # -, m, m
+# The success bonus falls linearly with the box's rest distance to the destination (xy), by this
+# share of it at releasing's SUCCESS_XY: 200 at the centre, 150 at 2 cm, 100 at the edge
+PRECISION_SHARE = 0.5
 
 
 def place_target(snap):
@@ -56,6 +67,7 @@ def place_target(snap):
 class PlacingTask(ReleasingTask):
     spec = get_task("placing")
     max_steps = MAX_STEPS
+    precision_share = PRECISION_SHARE
 
     def sample_start(self, rng):
         destination = sample_destination(rng)
@@ -67,3 +79,9 @@ class PlacingTask(ReleasingTask):
 
     def reach_target(self, snap, fixed_position, fixed_rotation):
         return place_target(snap)
+
+    def evaluate(self, snap):
+        outcome = super().evaluate(snap)
+        if outcome.success:  # releasing's bonus, less for a box at rest off the centre (module doc)
+            outcome.reward -= self.precision_share * self.success_bonus * destination_xy_error(snap) / SUCCESS_XY
+        return outcome

@@ -53,6 +53,8 @@ ALIGN_WEIGHT, ALIGN_SCALE = 0.05, 4.0  # the dense alignment term (1/rad): below
 
 class PlacingYawedTask(PlacingTask):
     spec = get_task("placing_yawed")
+    # the auxiliary experiments on this variant trained with placing's flat success bonus
+    precision_share = 0.0
 
     def sample_start(self, rng):
         start = super().sample_start(rng)  # placing's draws first, then the yaw
