@@ -283,7 +283,7 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
                             color=line.get_color(), alpha=0.2, lw=0)
             warmup = max(s["warmup"] for s in variant["seeds"].values())
             ax.axvline(warmup, color=line.get_color(), ls=":", lw=1)  # warm-up ends
-        ax.set_title(f"{task}: training episodes (dotted: warm-up ends)")
+        ax.set_title(f"{task}: training episodes\n(dotted: warm-up ends)", fontsize=10)  # two lines: side by side panels overlap
         ax.set_xlabel("policy steps (50 ms)")
         ax.set_ylabel(f"success rate (sampled, 1/{TRAINING_BINS} of the budget)")
         ax.set_ylim(-0.05, 1.05)
