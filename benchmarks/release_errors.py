@@ -119,12 +119,10 @@ def replaced_tree(task: str, replacements: dict):
     def sources(name):
         found = {}
         for child in get_task(name).children:
-            if child in replacements and get_task(child).is_compound:
-                found[child] = replacements[child]  # a meta-policy source for that compound
+            if child in replacements:  # a primitive's checkpoint, or a compound's meta-policy
+                found[child] = replacements[child]
             elif get_task(child).is_compound:
                 found[child] = sources(child) or None
-            elif child in replacements:
-                found[child] = replacements[child]
         return found
 
     return tree_from_sources(task, sources(task) or None, meta_policy="input")

@@ -14,7 +14,7 @@ pick-and-place's second stage, whose arrivals carry a pick's momentum that placi
 not: with the same bonus anywhere within 4 cm, placing let go while the box still moved and off
 centre (1.6 cm out, at 0.11 m/s, median) and pick-and-place lost 10-17 of 100 boxes sliding out
 of the tolerance. Paying for the centre buys that margin (benchmarks/release_errors.py;
-training/README.md, "Why pick-and-place falls short").
+training/README.md, "Why pick-and-place fell short of 0.92").
 
 These choices beside the paper's placing, and why: docs/paper.md, section Placing.
 """
