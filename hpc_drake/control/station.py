@@ -95,13 +95,15 @@ def add_station(builder: DiagramBuilder, time_step: float = DEFAULT_TIME_STEP,
                 controller_period: float = DEFAULT_CONTROLLER_PERIOD, action_size: int = 7,
                 policy_period: float = POLICY_PERIOD, gripper_substeps: int | None = None,
                 gains: OscGains = OscGains(),
-                contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> Station:
-    """Add the workcell and its controllers to `builder`; returns handles (see module doc)."""
+                contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION, with_bin: bool = False) -> Station:
+    """Add the workcell and its controllers to `builder`; returns handles (see module doc).
+    with_bin: the workcell's bin around the destination (tasks.placing_bin)."""
     if controller_period < time_step - 1e-12:
         raise ValueError(f"controller_period ({controller_period}) must be >= the plant time_step ({time_step})")
     if gripper_substeps is None:  # ramp once per plant step: no extra simulator stops
         gripper_substeps = max(1, int(round(policy_period / time_step)))
-    wc = make_workcell(builder, time_step=time_step, contact_approximation=contact_approximation)
+    wc = make_workcell(builder, time_step=time_step, contact_approximation=contact_approximation,
+                       with_bin=with_bin)
     control_plant = make_control_plant()
 
     osc = builder.AddSystem(OperationalSpaceController(control_plant, period=controller_period, gains=gains))

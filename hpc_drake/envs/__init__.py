@@ -18,6 +18,7 @@ ENV_IDS = {
     "hpc_drake/PickAndPlaceLevel1-v0": "pick_and_place_level1",
     "hpc_drake/PickingYawed-v0": "picking_yawed",  # picking with the box yawed +-45 deg (tasks.picking_yawed)
     "hpc_drake/PlacingYawed-v0": "placing_yawed",  # placing at a destination yawed +-45 deg (tasks.placing_yawed)
+    "hpc_drake/PlacingBin-v0": "placing_bin",  # placing into a bin whose walls reaching runs into (tasks.placing_bin)
 }
 TASK_ENV_IDS = {task: env_id for env_id, task in ENV_IDS.items()}
 

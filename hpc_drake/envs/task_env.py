@@ -98,7 +98,8 @@ class HpcTaskEnv(gym.Env):
         self.feature_slices = self.spec_task.feature_slices
 
         self._build_key = _build_key(task, mode, primitives, composition, deterministic, render_mode,
-                                     reward_shaping, time_step, controller_period, meshcat)
+                                     reward_shaping, time_step, controller_period, meshcat,
+                                     self.task.with_bin)
         built = _IDLE_BUILDS.take(self._build_key)
         if built is None:
             before = set(vars(self))
@@ -119,7 +120,7 @@ class HpcTaskEnv(gym.Env):
     def _build(self, primitives, time_step, controller_period, meshcat):
         builder = DiagramBuilder()
         st = add_station(builder, time_step=time_step, controller_period=controller_period,
-                         action_size=self.spec_task.action_dim)
+                         action_size=self.spec_task.action_dim, with_bin=self.task.with_bin)
         plant = st.workcell.plant
         features = builder.AddNamedSystem("task_features", TaskFeatures(st.workcell, self.task))
         builder.Connect(plant.get_state_output_port(), features.GetInputPort("plant_state"))
@@ -393,7 +394,7 @@ if hasattr(os, "register_at_fork"):
 
 
 def _build_key(task, mode, primitives, composition, deterministic, render_mode, reward_shaping,
-               time_step, controller_period, meshcat):
+               time_step, controller_period, meshcat, with_bin=False):
     """Everything the env's Diagram depends on, hashable; None when that cannot be told."""
     if meshcat is not None and meshcat is not False:
         return None
@@ -401,7 +402,7 @@ def _build_key(task, mode, primitives, composition, deterministic, render_mode, 
     if sources is _UNKNOWN:
         return None
     return (task, mode, sources, composition, bool(deterministic), render_mode, bool(reward_shaping),
-            float(time_step), float(controller_period))
+            float(time_step), float(controller_period), bool(with_bin))
 
 
 _UNKNOWN = object()

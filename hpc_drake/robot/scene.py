@@ -36,6 +36,17 @@ DESTINATION_CENTER = (0.40, 0.30, BOX_REST_Z + 0.02)  # where the box centre is 
 DESTINATION_HALF_RANGE = (0.05, 0.05, 0.0)
 DESTINATION_RADIUS = 0.02  # marker sphere (visual only)
 
+# --- the bin (placing_bin only): four walls standing on the table around the destination region -
+# The walls rise above every height placing's reaching target carries the box at (at most
+# placing.PLACE_CLEARANCE + placing.CARRY_RISE = 7 cm above the destination), so the fixed
+# primitives drive the box into a wall; inside, a destination anywhere in its +-5 cm range
+# leaves 8 cm or more to a wall: room for the open fingers around a box let go within 4 cm of it.
+BIN_CENTER_XY = DESTINATION_CENTER[:2]
+BIN_INNER_HALF_WIDTH = 0.13  # m, centre to the inner face of each wall
+BIN_WALL_THICKNESS = 0.01  # m
+BIN_WALL_HEIGHT = 0.12  # m above the table top
+BIN_FRICTION = 0.5
+
 # --- the ready pose ------------------------------------------------------------------------
 # End effector above the table between the box region and the destination, pointing down
 # (ee z axis = -world z), ee x axis = world x; fingers open. READY_Q = compute_ready_q()

@@ -1,4 +1,5 @@
-"""The Jaco2 workcell: MultibodyPlant (discrete, SAP) + SceneGraph with table, box, marker.
+"""The Jaco2 workcell: MultibodyPlant (discrete, SAP) + SceneGraph with table, box, marker
+(and, for placing_bin, a bin around the destination).
 
 `make_workcell(builder)` adds the systems and returns a `Workcell` of handles. Its methods
 are the feature queries and reset setters the tasks call on a *plant* context.
@@ -68,6 +69,7 @@ class Workcell:
     destination_body: object
     finger_joints: tuple
     hand_bodies: frozenset = field(default_factory=frozenset)  # link_6 + fingers (touch)
+    has_bin: bool = False  # make_workcell(with_bin=True): the bin's walls stand on the table
 
     # ---- feature queries (plant context) -------------------------------------------------
     def arm_q(self, context) -> np.ndarray:
@@ -186,11 +188,14 @@ def _friction(mu: float) -> ProximityProperties:
 
 
 def make_workcell(builder, time_step: float = DEFAULT_TIME_STEP,
-                  contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION) -> Workcell:
+                  contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION,
+                  with_bin: bool = False) -> Workcell:
     """Add the workcell's MultibodyPlant + SceneGraph to `builder` (finalized plant).
 
     Contact: point contact (cheap; hydroelastic is not needed for a rigid 17 g box) solved by
     a SAP-family discrete approximation (`lagged` by default; `sap`, `similar`). Never TAMSI.
+    with_bin: four walls around the destination region (tasks.placing_bin; _add_bin). Without
+    them the plant is exactly as before the bin existed: every other task's numerics are unchanged.
     """
     plant, scene_graph = add_point_contact_plant(builder, time_step, contact_approximation)
 
@@ -229,6 +234,8 @@ def make_workcell(builder, time_step: float = DEFAULT_TIME_STEP,
     plant.RegisterVisualGeometry(marker, RigidTransform(), Sphere(scene.DESTINATION_RADIUS),
                                  "destination_visual", np.array([0.1, 0.8, 0.2, 0.5]))
     plant.mutable_gravity_field().set_enabled(destination, False)
+    if with_bin:
+        _add_bin(plant)
 
     plant.Finalize()
 
@@ -255,4 +262,21 @@ def make_workcell(builder, time_step: float = DEFAULT_TIME_STEP,
         destination_body=marker,
         finger_joints=tuple(plant.GetJointByName(n, hand) for n in FINGER_JOINTS),
         hand_bodies=hand_bodies,
+        has_bin=with_bin,
     )
+
+
+def _add_bin(plant) -> None:
+    """The bin: four walls welded to the world around the destination region, standing on the
+    table (it is their floor). Welded, they cost no state and never move, whatever pushes them;
+    the destination moves inside (scene.DESTINATION_HALF_RANGE), so the walls are
+    BIN_INNER_HALF_WIDTH - 5 cm to + 5 cm from it."""
+    w, t, h = scene.BIN_INNER_HALF_WIDTH, scene.BIN_WALL_THICKNESS, scene.BIN_WALL_HEIGHT
+    cx, cy = scene.BIN_CENTER_XY
+    length = 2 * (w + t)  # each wall spans the outer width: the corners are closed
+    for i, (x, y, sx, sy) in enumerate(((w + t / 2, 0, t, length), (-w - t / 2, 0, t, length),
+                                         (0, w + t / 2, length, t), (0, -w - t / 2, length, t))):
+        X_WB, shape = RigidTransform([cx + x, cy + y, scene.TABLE_TOP_Z + h / 2]), Box(sx, sy, h)
+        plant.RegisterCollisionGeometry(plant.world_body(), X_WB, shape, f"bin_wall_{i}", _friction(scene.BIN_FRICTION))
+        plant.RegisterVisualGeometry(plant.world_body(), X_WB, shape, f"bin_wall_{i}_visual",
+                                     np.array([0.45, 0.5, 0.6, 1.0]))

@@ -324,6 +324,8 @@ SCRIPTED_META_POLICIES = {
     "picking_yawed": lambda: ScriptedPickingMeta(task="picking_yawed"),
     # placing's xy switch; the destination's yaw is not among what it reads
     "placing_yawed": lambda: ScriptedPlacingMeta(task="placing_yawed"),
+    # placing's xy switch; the bin's walls are not among what it reads
+    "placing_bin": lambda: ScriptedPlacingMeta(task="placing_bin"),
 }
 
 

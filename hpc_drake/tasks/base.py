@@ -126,6 +126,8 @@ class Task:
     max_steps: int
     #: the task samples its own reaching target (reaching): the env checks that it is reachable
     samples_reach_target: bool = False
+    #: the workcell has the bin around the destination (tasks.placing_bin)
+    with_bin: bool = False
     #: success bonus minus a per-step cost, as the authors: +200 - 0.1 * steps taken
     success_bonus: float = 200.0
     step_cost: float = 0.1

@@ -68,12 +68,13 @@ class PlacingTask(ReleasingTask):
     spec = get_task("placing")
     max_steps = MAX_STEPS
     precision_share = PRECISION_SHARE
+    start_height = (START_HEIGHT_LOW, START_HEIGHT_HIGH)
 
     def sample_start(self, rng):
         destination = sample_destination(rng)
         fraction = rng.uniform(0.0, START_MAX_FRACTION)
         xy = (1 - fraction) * sample_box_xy(rng) + fraction * destination[:2]
-        z = scene.BOX_REST_Z + rng.uniform(START_HEIGHT_LOW, START_HEIGHT_HIGH)
+        z = scene.BOX_REST_Z + rng.uniform(*self.start_height)
         box = np.array([*xy, z])
         return self.held_start(box, destination, rng, MAX_TILT, HELD_OFFSET_LOW, HELD_OFFSET_HIGH)
 

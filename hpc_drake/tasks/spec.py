@@ -117,6 +117,9 @@ TASKS: dict[str, TaskSpec] = {
         # placing, its extra feature object_yaw_to_destination where picking_yawed has its own
         TaskSpec("placing_yawed", 2, _COMMON + ("destination", "object_yaw_to_destination") + _TARGET,
                  ACTION_NAMES, ("reaching", "releasing")),
+        # placing into a bin whose walls rise above what reaching carries the box at
+        # (tasks.placing_bin): placing's features (the bin stands around the destination)
+        TaskSpec("placing_bin", 2, _COMMON + ("destination",) + _TARGET, ACTION_NAMES, ("reaching", "releasing")),
     )
 }
 
