@@ -378,5 +378,8 @@ def _compose_torch_in_log_space(mu, s, w, owner, scatter, coverage, rule: str, p
         return mean, spread / safe.sqrt()
     covered_weight = w @ coverage
     mean = torch.where(weighted, covered_weight * mean, torch.zeros_like(mean))
-    std = torch.where(weighted, (covered_weight / safe).sqrt() * spread, torch.ones_like(mean))
+    # the square root of 1 where no weight covers the dim, not of 0: `where` passes a zero
+    # gradient to the branch it drops, and sqrt's backward at 0 turns that zero into 0/0 = NaN
+    ratio = torch.where(weighted, covered_weight / safe, torch.ones_like(covered_weight))
+    std = torch.where(weighted, ratio.sqrt() * spread, torch.ones_like(mean))
     return mean, std

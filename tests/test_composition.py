@@ -204,6 +204,24 @@ def test_torch_zero_weight_coverage_has_finite_gradients():
     assert all(torch.isfinite(x.grad).all() for x in (*m, *s, w))
 
 
+def test_torch_log_space_path_has_finite_gradients_where_no_weight_covers_a_dim():
+    """A saturated weight actor (placing_bin's auxiliary run at 4.5k steps): one weight so small
+    that eq. (2)'s direct arithmetic would leave float32, so the log-space path composes, and the
+    gripper's only owner at weight 0. Its std is 1 there, and the gradient (which `where` sends
+    as 0 into the branch it drops) must not become sqrt'(0) x 0 = NaN."""
+    m = [torch.zeros(6, requires_grad=True), torch.zeros(7, requires_grad=True), torch.zeros(1, requires_grad=True)]
+    s = [torch.full((6,), 0.3, requires_grad=True), torch.full((7,), 0.3, requires_grad=True),
+         torch.full((1,), 0.3, requires_grad=True)]
+    logits = torch.tensor([0.0, -torch.inf, -95.0], requires_grad=True)  # softmax: 1, 0, ~5e-42 (subnormal)
+    w = torch.softmax(logits, -1)
+    assert w[1] == 0 and 0 < w[2] < torch.finfo(torch.float32).tiny
+    mean, std = compose(m, s, w, [SIX, SEVEN, [2]], 7)
+    assert mean[6].item() == 0.0 and std[6].item() == 1.0
+    (mean.sum() + std.sum()).backward()
+    assert all(torch.isfinite(x.grad).all() for x in (*m, *s))
+    assert torch.isfinite(logits.grad[[0, 2]]).all()
+
+
 @pytest.mark.parametrize("rule", ["hpc", "mcp"])
 def test_torch_gradcheck(rule):
     rng = np.random.default_rng(7)
