@@ -358,7 +358,9 @@ def _compose_torch_in_log_space(mu, s, w, owner, scatter, coverage, rule: str, p
     if rule == "binary":
         w = torch.zeros_like(w).scatter_(-1, w.argmax(-1, keepdim=True), 1.0) + 0.0 * w
     minus_inf = torch.tensor(-math.inf, dtype=w.dtype, device=w.device)
-    log_w = torch.where(w > 0, w.clamp_min(torch.finfo(w.dtype).tiny).log(), minus_inf)
+    # log of the weight itself, subnormal ones too (clamping them to the smallest normal made a
+    # dim covered by a weight of 3e-42 alone compose with 1/60 of its primitive's std)
+    log_w = torch.where(w > 0, torch.where(w > 0, w, torch.ones_like(w)).log(), minus_inf)
     covers = scatter > 0
     terms = torch.where(covers, (log_w.index_select(-1, owner) - 2.0 * s.log()).unsqueeze(-1), minus_inf)
     means = mu.unsqueeze(-1).expand(terms.shape)

@@ -157,6 +157,40 @@ def test_updates_train_the_auxiliary_and_the_weights_through_the_composition_not
     assert any(not torch.equal(a, b) for a, b in zip(weights, actor.weights.parameters()))
 
 
+@pytest.mark.parametrize("floor", [None, 0.0])
+def test_a_saturated_weight_actor_keeps_finite_gradients_through_the_floor(primitive_dirs, monkeypatch, floor):
+    """A softmax saturated as on placing_bin (the gripper's only owner at a weight below
+    float32's smallest normal, ~1e-40): with TRAINING_WEIGHT_FLOOR the updates stay finite and
+    the composed mean is the raw weights' to 1e-6; without it (floor 0) the std's gradient
+    there, 1 / sqrt(1e-40), overflows and the weights' gradient is NaN."""
+    import hpc_drake.rl.composed_sac as composed_sac
+
+    if floor is not None:
+        monkeypatch.setattr(composed_sac, "TRAINING_WEIGHT_FLOOR", floor)
+    agent = _agent(primitive_dirs, auxiliary_actions=["dyaw"])
+    actor = agent.actor
+    with torch.no_grad():
+        last = actor.weights.body[-1]
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([-71.0, -96.0, 0.0]))  # reaching ~1e-31, grasping ~2e-42, the auxiliary ~1
+    obs = torch.as_tensor(_observations(16))
+    raw = actor.weights(obs)
+    assert (raw[:, 1] > 0).all() and (raw[:, 1] < torch.finfo(torch.float32).tiny).all()
+    action, entropy = agent._act_with_entropy(obs)
+    loss = -(agent.critic(obs, action).min(0).values + entropy).mean()
+    grads = torch.autograd.grad(loss, list(actor.weights.parameters()))
+    finite = all(torch.isfinite(g).all() for g in grads)
+    if floor == 0.0:
+        assert not finite
+        return
+    assert finite
+    mean, _ = actor(obs)
+    np.testing.assert_allclose(mean.detach().numpy(), actor.compose_with(obs, raw)[0].detach().numpy(), atol=1e-6)
+    for seed in range(3):
+        agent.update(_batch(seed=seed))
+    assert all(torch.isfinite(p).all() for p in actor.parameters())
+
+
 def test_without_the_auxiliary_the_learner_weighs_the_fixed_primitives_only(primitive_dirs):
     agent = _agent(primitive_dirs, auxiliary=False)
     assert agent.actor.auxiliary is None and agent.actor.weight_names == SPEC.children

@@ -204,6 +204,23 @@ def test_torch_zero_weight_coverage_has_finite_gradients():
     assert all(torch.isfinite(x.grad).all() for x in (*m, *s, w))
 
 
+def test_float32_subnormal_weight_composes_as_in_float64():
+    """A saturated float32 softmax gives weights below the smallest normal float (3e-42): a dim
+    covered by such a weight alone keeps its primitive's std, as float64 composes it."""
+    means = [np.linspace(-0.5, 0.5, 6), np.linspace(-1.0, 1.0, 7), np.array([0.3])]
+    stds = [np.full(6, 0.57), np.full(7, 0.37), np.array([0.53])]
+    weights = np.array([9.4e-32, 3.0e-42, 1.0])
+    indices = [SIX, SEVEN, [2]]
+    want_mean, want_std = compose(means, stds, weights, indices, 7)
+    got_mean, got_std = compose([torch.tensor(m, dtype=torch.float32) for m in means],
+                                [torch.tensor(s, dtype=torch.float32) for s in stds],
+                                torch.tensor(weights, dtype=torch.float32), indices, 7)
+    assert 0 < float(torch.tensor(3.0e-42, dtype=torch.float32)) < torch.finfo(torch.float32).tiny
+    np.testing.assert_allclose(got_std.numpy(), want_std, rtol=1e-2)  # the subnormal carries 2 digits
+    assert got_std[6].item() == pytest.approx(0.37, rel=1e-2)
+    np.testing.assert_allclose(got_mean.numpy(), want_mean, atol=1e-6)
+
+
 def test_torch_log_space_path_has_finite_gradients_where_no_weight_covers_a_dim():
     """A saturated weight actor (placing_bin's auxiliary run at 4.5k steps): one weight so small
     that eq. (2)'s direct arithmetic would leave float32, so the log-space path composes, and the

@@ -66,6 +66,13 @@ from hpc_drake.rl.networks import GaussianActor, WeightActor
 from hpc_drake.rl.sac import SAC, SACConfig
 from hpc_drake.tasks.spec import action_indices, action_subset_indices, feature_indices, get_task
 
+# Each weight the actor trains through is at least this (a uniform mixture of this size each):
+# eq. (2)'s gradient with respect to a weight grows as 1 / the weights covering a dim, and a
+# saturated softmax (weights of 1e-42 seen on placing_bin) overflows float32 there, inf x 0 = NaN.
+# At 1e-9 the gradients stay finite and eq. (2) runs its direct path; the exported weights are
+# the softmax itself, which differs from these by less than 1e-8.
+TRAINING_WEIGHT_FLOOR = 1e-9
+
 
 @dataclass
 class ComposedSACConfig(SACConfig):
@@ -186,8 +193,15 @@ class ComposedActor(nn.Module):
             stds.append(log_std.exp())
         return compose(means, stds, weights, self.action_indices, self.act_dim, self.composition)
 
+    def training_weights(self, obs: torch.Tensor) -> torch.Tensor:
+        """The weight actor's softmax with TRAINING_WEIGHT_FLOOR of uniform mixed in: what the
+        composed policy trains and acts through."""
+        weights = self.weights(obs)
+        k = weights.shape[-1]
+        return (1.0 - k * TRAINING_WEIGHT_FLOOR) * weights + TRAINING_WEIGHT_FLOOR
+
     def forward(self, obs: torch.Tensor):
-        mean, std = self.compose_with(obs, self.weights(obs))
+        mean, std = self.compose_with(obs, self.training_weights(obs))
         return mean, std.log()
 
 
