@@ -82,7 +82,11 @@ def run(args) -> int:
         print(f"hpc-drake demo: error: {error}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:  # e.g. a file, or a symlink to a folder that is gone, where a folder must be
+        print(f"hpc-drake demo: error: cannot create --out {out}: {error.strerror}: {error.filename}", file=sys.stderr)
+        return 2
     print(f"policies ({args.primitives}):\n{tree.describe()}\n")
     started = time.perf_counter()
 

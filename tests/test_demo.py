@@ -96,6 +96,14 @@ def test_demo_without_checkpoints_in_shipped_mode_fails_with_the_path(tmp_path, 
     assert demo.run(argparse.Namespace(out=str(tmp_path), episodes=0, seed=0, primitives="scripted")) == 2
 
 
+def test_demo_out_under_a_dangling_symlink_is_a_one_line_error(tmp_path, capsys):
+    (tmp_path / "runs").symlink_to(tmp_path / "gone")
+    args = argparse.Namespace(out=str(tmp_path / "runs" / "demo"), episodes=1, seed=0, primitives="scripted")
+    assert demo.run(args) == 2
+    [line] = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"hpc-drake demo: error: cannot create --out {tmp_path}/runs/demo: File exists")
+
+
 def test_three_levels_are_nested_diagrams():
     controller = build_compound_controller("pick_and_place", primitives="scripted")
     inner = {s.get_name(): s for s in controller.GetSystems()}
