@@ -81,11 +81,13 @@ def run(args) -> int:
     except CheckpointError as error:
         print(f"hpc-drake demo: error: {error}", file=sys.stderr)
         return 2
+    from hpc_drake.rl.evaluate import check_writable
+
     out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:  # e.g. a file, or a symlink to a folder that is gone, where a folder must be
-        print(f"hpc-drake demo: error: cannot create --out {out}: {error.strerror}: {error.filename}", file=sys.stderr)
+    try:  # makes the folder; before the episodes, not after them
+        check_writable(out / "success.json", "--out")
+    except ValueError as error:
+        print(f"hpc-drake demo: error: {error}", file=sys.stderr)
         return 2
     print(f"policies ({args.primitives}):\n{tree.describe()}\n")
     started = time.perf_counter()

@@ -101,7 +101,7 @@ def test_demo_out_under_a_dangling_symlink_is_a_one_line_error(tmp_path, capsys)
     args = argparse.Namespace(out=str(tmp_path / "runs" / "demo"), episodes=1, seed=0, primitives="scripted")
     assert demo.run(args) == 2
     [line] = capsys.readouterr().err.splitlines()
-    assert line.startswith(f"hpc-drake demo: error: cannot create --out {tmp_path}/runs/demo: File exists")
+    assert line == f"hpc-drake demo: error: --out '{tmp_path}/runs/demo/success.json' cannot be written: File exists"
 
 
 def test_three_levels_are_nested_diagrams():
