@@ -573,3 +573,50 @@ def test_precision_shares_are_each_policys_part_of_equation_2_on_the_auxiliarys_
     assert shares["dyaw"][:, 2].min() > 0.01  # the auxiliary's std e^-1.5 gives it a visible share
     with pytest.raises(ValueError, match="with an auxiliary"):
         precision_shares(tree_from_sources(TASK, primitive_dirs, meta_policy="input"), obs, weights[:, :2])
+
+
+# -- an auxiliary that starts as a copy of a sibling (auxiliary_init_from) -----------------------
+def test_an_auxiliary_started_from_reaching_computes_what_reaching_does_before_and_after_the_statistics(
+        primitive_dirs):
+    agent = _agent(primitive_dirs, auxiliary_hidden_sizes=[16], auxiliary_actions=["dx", "dy", "dz", "dyaw"],
+                   auxiliary_init_from="reaching")
+    actor = agent.actor
+    reaching, sieve = actor.primitives[0], actor._sieves[0]
+    dims = [get_task("reaching").action_names.index(a) for a in ("dx", "dy", "dz", "dyaw")]
+    obs = torch.as_tensor(_observations(32))
+
+    def gap():
+        with torch.no_grad():
+            mean, log_std = actor.auxiliary(obs)
+            source_mean, source_log_std = reaching(obs.index_select(-1, sieve))
+        return max(float((mean - source_mean[:, dims]).abs().max()),
+                   float((log_std - source_log_std[:, dims]).abs().max()))
+
+    assert gap() < 1e-5
+    rng = np.random.default_rng(4)  # statistics far from the identity the copy was first made under
+    agent.set_observation_statistics(rng.normal(size=SPEC.observation_dim), rng.uniform(0.2, 2.0, SPEC.observation_dim))
+    assert gap() < 1e-5
+    # the copy is the auxiliary's own: training it leaves reaching as loaded
+    fixed = {k: v.clone() for k, v in actor.primitives.state_dict().items()}
+    agent.update(_batch())
+    assert all(torch.equal(v, fixed[k]) for k, v in actor.primitives.state_dict().items())
+    assert gap() > 0
+
+
+def test_an_auxiliary_started_from_a_primitive_of_other_sizes_is_refused(primitive_dirs):
+    with pytest.raises(ValueError, match=r"auxiliary_init_from = 'reaching': the auxiliary's hidden sizes \[32, 32\] "
+                                         r"differ from the reaching primitive's \[16\]"):
+        _agent(primitive_dirs, auxiliary_actions=["dx"], auxiliary_init_from="reaching")
+
+
+@pytest.mark.parametrize("extra, fragment", [
+    ('auxiliary_init_from = "releasing"', "auxiliary_init_from names 'releasing', not a child of 'picking_yawed'"),
+    ('auxiliary_init_from = "reaching"\nauxiliary_actions = ["dx", "gripper"]', "'reaching' has no actions ['gripper']"),
+    ('auxiliary_init_from = "reaching"\nauxiliary = false', "auxiliary_init_from = 'reaching' needs auxiliary = true"),
+])
+def test_bad_auxiliary_init_from_is_a_one_line_config_error(primitive_dirs, tmp_path, extra, fragment):
+    from hpc_drake.rl.config import ConfigError, check_config, load_config
+
+    with pytest.raises(ConfigError) as error:
+        check_config(load_config(_config(tmp_path, primitive_dirs, extra)))
+    assert fragment in str(error.value) and "\n" not in str(error.value), str(error.value)

@@ -14,11 +14,12 @@ from hpc_drake.cheetah.registration import CHEETAH_ENV_IDS
 from hpc_drake.envs import TASK_ENV_IDS
 from hpc_drake.humanoid.registration import HUMANOID_ENV_IDS
 from hpc_drake.rl.envutil import ActionMap, policy_fn
+from hpc_drake.walker.registration import WALKER_ENV_IDS
 from hpc_drake.tasks.spec import get_task
 
 SHIPPED = [task for task in TASK_ENV_IDS if (default_checkpoint_dir(task) / "policy.json").exists()]
 # the locomotion primitives (env id -> task): no success, a target speed instead
-LOCOMOTION = {env_id: task for env_id, task in {**CHEETAH_ENV_IDS, **HUMANOID_ENV_IDS}.items()
+LOCOMOTION = {env_id: task for env_id, task in {**CHEETAH_ENV_IDS, **HUMANOID_ENV_IDS, **WALKER_ENV_IDS}.items()
               if (default_checkpoint_dir(task) / "policy.json").exists()}
 
 

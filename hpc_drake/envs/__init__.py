@@ -32,7 +32,7 @@ def register_envs() -> None:
                          kwargs={"task": task})
     from hpc_drake.humanoid.registration import register_humanoid_envs
 
-    register_humanoid_envs()  # hpc_drake/HumanoidWalk-v0, HumanoidRun-v0, HumanoidJog-v0
+    register_humanoid_envs()  # hpc_drake/HumanoidWalk-v0 ..., CheetahWalk-v0 ..., WalkerWalk-v0 ...
 
 
 def _torch_on_one_thread_after_fork() -> None:

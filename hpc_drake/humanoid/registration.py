@@ -13,10 +13,13 @@ HUMANOID_ENV_IDS = {
 
 
 def register_humanoid_envs() -> None:
-    """The humanoid's ids and the half-cheetah's (hpc_drake.cheetah, the lighter model)."""
+    """The humanoid's ids, the half-cheetah's and the walker's (hpc_drake.cheetah, hpc_drake.walker:
+    the lighter models)."""
     from hpc_drake.cheetah.registration import register_cheetah_envs
+    from hpc_drake.walker.registration import register_walker_envs
 
     register_cheetah_envs()
+    register_walker_envs()
     for env_id, task in HUMANOID_ENV_IDS.items():
         if env_id not in gym.registry:
             # the env truncates at its time limit itself (as the arm's), no TimeLimit wrapper

@@ -37,6 +37,13 @@ weights when the other logits are 0. The composed Gaussian then starts within a 
 of the fixed primitives' composition; the gradient raises the auxiliary's weight or precision
 where it pays.
 
+Or starting as a sibling (auxiliary_init_from = a child, e.g. "reaching"): the auxiliary is a
+trainable copy of that primitive on its dims, computing exactly what the frozen one does
+(tested), so that weight moving to it changes nothing at first. The zero start's mean 0 is a
+hand held still on every dim it covers: wherever the weights went to it the arm stopped
+(picking_yawed, placing_bin), and what the auxiliary had to learn was the whole motion. A copy
+has to learn only where it should differ from its source.
+
 Warm-up: as meta-SAC's, weights drawn from Dirichlet(c) over the fixed primitives (the
 auxiliary's weight 0) and held for warmup_hold_steps steps, the action sampled from their
 composed Gaussian each step (numpy RNG: the trainer's, so a resumed run draws the same). A
@@ -88,6 +95,9 @@ class ComposedSACConfig(SACConfig):
     # the action dims the auxiliary covers (the task's names, in its order); None: all of them
     auxiliary_actions: list[str] | None = None
     dirichlet_concentration: float = 1.0  # c of the warm-up weights' Dirichlet (as meta-SAC's)
+    # a child whose network the auxiliary starts as (its actions must hold auxiliary_actions):
+    # a trainable copy of that primitive instead of the zero-output start (module doc)
+    auxiliary_init_from: str | None = None
 
     def __post_init__(self):
         super().__post_init__()
@@ -124,6 +134,17 @@ def check_composed_task(task: str, config: ComposedSACConfig) -> None:
         raise ValueError(f"primitives names {stray}, which are not children of {task!r} {list(spec.children)}")
     if config.auxiliary_actions is not None:
         action_subset_indices(task, config.auxiliary_actions, "auxiliary_actions")
+    source = config.auxiliary_init_from
+    if source is not None:
+        if not config.auxiliary:
+            raise ValueError(f"auxiliary_init_from = {source!r} needs auxiliary = true")
+        if source not in spec.children:
+            raise ValueError(f"auxiliary_init_from names {source!r}, not a child of {task!r} {list(spec.children)}")
+        wanted = spec.action_names if config.auxiliary_actions is None else config.auxiliary_actions
+        missing = [a for a in wanted if a not in get_task(source).action_names]
+        if missing:
+            raise ValueError(f"auxiliary_init_from = {source!r} has no actions {missing}: the auxiliary's dims "
+                             f"must be some of {list(get_task(source).action_names)}")
 
 
 class ComposedActor(nn.Module):
@@ -169,6 +190,36 @@ class ComposedActor(nn.Module):
                 # the weights' softmax: the auxiliary's share auxiliary_init_weight when the others are 0
                 p = len(spec.children)
                 self.weights.body[-1].bias[-1] = math.log(auxiliary_init_weight * p / (1.0 - auxiliary_init_weight))
+
+    def start_auxiliary_from(self, child: str) -> None:
+        """Make the auxiliary compute exactly what `child`'s frozen primitive gives on the
+        auxiliary's dims, under the auxiliary's own normaliser as it is set now: the child's
+        layers copied, its first layer spread over the compound's features (zero on those the
+        child does not read) and rescaled from the child's normaliser to the auxiliary's, its
+        output rows those of the auxiliary's actions. Called again when the normaliser changes
+        before any training (ComposedSAC.set_observation_statistics)."""
+        i = self.children_names.index(child)
+        source, sieve, aux = self.primitives[i], self._sieves[i], self.auxiliary
+        if tuple(aux.hidden) != tuple(source.hidden):
+            raise ValueError(f"auxiliary_init_from = {child!r}: the auxiliary's hidden sizes {list(aux.hidden)} "
+                             f"differ from the {child} primitive's {list(source.hidden)}")
+        child_actions = get_task(child).action_names
+        rows = torch.as_tensor([child_actions.index(a) for a in self.auxiliary_actions], dtype=torch.long)
+        rows = torch.cat([rows, rows + len(child_actions)])  # the means', then the log-stds' rows
+        scale_in = aux.normalizer.std.index_select(0, sieve) / source.normalizer.std
+        shift_in = (aux.normalizer.mean.index_select(0, sieve) - source.normalizer.mean) / source.normalizer.std
+        linears = [m for m in aux.body if isinstance(m, nn.Linear)]
+        sources = [m for m in source.body if isinstance(m, nn.Linear)]
+        with torch.no_grad():
+            first, first_source = linears[0], sources[0]
+            first.weight.zero_()
+            first.weight[:, sieve] = first_source.weight * scale_in
+            first.bias.copy_(first_source.bias + first_source.weight @ shift_in)
+            for layer, layer_source in zip(linears[1:-1], sources[1:-1]):
+                layer.weight.copy_(layer_source.weight)
+                layer.bias.copy_(layer_source.bias)
+            linears[-1].weight.copy_(sources[-1].weight.index_select(0, rows))
+            linears[-1].bias.copy_(sources[-1].bias.index_select(0, rows))
 
     @property
     def weight_names(self) -> tuple[str, ...]:
@@ -227,9 +278,12 @@ class ComposedSAC(SAC):
                                     feature_names=get_task(child).features,
                                     action_names=get_task(child).action_names)
             primitives.append(module)
-        return ComposedActor(self.task, primitives, cfg.hidden_sizes, cfg.auxiliary, cfg.auxiliary_hidden_sizes,
-                             cfg.composition, cfg.auxiliary_init_weight, cfg.auxiliary_init_std,
-                             cfg.auxiliary_actions)
+        actor = ComposedActor(self.task, primitives, cfg.hidden_sizes, cfg.auxiliary, cfg.auxiliary_hidden_sizes,
+                              cfg.composition, cfg.auxiliary_init_weight, cfg.auxiliary_init_std,
+                              cfg.auxiliary_actions)
+        if cfg.auxiliary_init_from is not None:
+            actor.start_auxiliary_from(cfg.auxiliary_init_from)
+        return actor
 
     def set_observation_statistics(self, mean, std) -> None:
         """The weight actor's, the auxiliary's and the critics' normalisers: each fixed
@@ -239,6 +293,9 @@ class ComposedSAC(SAC):
             nets.append(self.actor.auxiliary)
         for net in nets:
             net.normalizer.set_statistics(mean, std)
+        if self.config.auxiliary_init_from is not None and self.updates == 0:
+            # the copy is exact under the normaliser it was made with: make it again under these
+            self.actor.start_auxiliary_from(self.config.auxiliary_init_from)
 
     def warmup_action(self, obs, rng: np.random.Generator, episode_step: int) -> np.ndarray:
         """A warm-up action (module doc): new Dirichlet weights every warmup_hold_steps steps of
