@@ -15,8 +15,10 @@ height (rootz) inside HEALTHY_Z_RANGE and its pitch (rooty) inside HEALTHY_ANGLE
 episode terminates when it is not, and is truncated after MAX_EPISODE_STEPS (8 s). Unlike the
 half-cheetah, the walker can fall: a blend of two gaits that loses its balance ends the episode.
 
-Targets: placeholders until the trained primitives' speeds are measured (a walk about 1 m/s, a
-run about 3 m/s, what SAC reaches on Walker2d within a few 1e5 steps), the jog between them.
+Targets: a walk at 1 m/s and a run at 2.5 m/s (a 1000-step return of 3500 here; SAC passes
+3000 on Walker2d-v5 within about 3-5e5 steps in common benchmarks, and 3 m/s, a return of 4000,
+takes about 1e6), the jog between them; the jog's may be moved to what the trained primitives
+reach before its meta-policies train.
 """
 
 from __future__ import annotations
@@ -29,8 +31,8 @@ from hpc_drake.humanoid.tasks import HumanoidTaskSpec as VelocityTaskSpec  # the
 from hpc_drake.humanoid.tasks import velocity_task_spec  # the same lookup and target check
 
 WALK_TARGET_VELOCITY = 1.0  # m/s
-RUN_TARGET_VELOCITY = 3.0  # m/s
-JOG_TARGET_VELOCITY = 2.0  # m/s, between walk and run: the paper's failure case composes those two
+RUN_TARGET_VELOCITY = 2.5  # m/s
+JOG_TARGET_VELOCITY = 1.75  # m/s, between walk and run: the paper's failure case composes those two
 
 FORWARD_REWARD_WEIGHT = 1.0  # Walker2d-v5 forward_reward_weight
 HEALTHY_REWARD = 1.0  # Walker2d-v5 healthy_reward
