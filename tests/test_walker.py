@@ -242,9 +242,11 @@ def test_the_configs_load_and_fit_their_envs():
     from hpc_drake.rl.config import check_algo_fits_env, check_env_kwargs, load_config
 
     root = Path(__file__).resolve().parents[1] / "training" / "configs"
-    for name, env_id in {"walker_walk": "WalkerWalk-v0", "walker_run": "WalkerRun-v0"}.items():
+    expected = {"walker_walk": ("WalkerWalk-v0", "sac"), "walker_run": ("WalkerRun-v0", "sac"),
+                "walker_jog": ("WalkerJog-v0", "meta_sac"), "walker_jog_flat": ("WalkerJog-v0", "sac")}
+    for name, (env_id, algo) in expected.items():
         config = load_config(root / f"{name}.toml")
-        assert config.env.id == f"hpc_drake/{env_id}" and config.algo_name == "sac"
+        assert config.env.id == f"hpc_drake/{env_id}" and config.algo_name == algo
         check_env_kwargs(config.env.id, config.env.kwargs, name)
         check_algo_fits_env(config)
 
