@@ -397,6 +397,13 @@ def test_held_out_numbers_reach_the_summary(tmp_path):
     assert entry["held_out_success_mean"] == pytest.approx(0.8)
     assert entry["held_out_success_ci95"] == pytest.approx(12.706 * 0.1414214 / 2 ** 0.5, rel=1e-5)
     assert "| 0.80 +- 1.27 | 0.90, 0.70 |" in sweep_plot.markdown({"Picking/hpc": entry}, "t")
+    # one seed has no interval: the table says so instead of "+- 0.00"
+    (tmp_path / "hpc" / "seed_1" / "held_out.json").unlink()
+    import shutil
+    shutil.rmtree(tmp_path / "hpc" / "seed_1")
+    entry = sweep_plot.summarize(sweep_plot.read_sweep(tmp_path))["Picking/hpc"]
+    table = sweep_plot.markdown({"Picking/hpc": entry}, "t")
+    assert "| 0.90 (one seed, no interval) | 0.90 |" in table and "+- 0.00" not in table
 
 
 def test_held_out_cli_errors_are_one_line(tmp_path):

@@ -223,7 +223,7 @@ def markdown(summary: dict, title: str) -> str:
         wall = e["wall_time_s_mean"]
         lines.append(
             f"| {e['task']} | {e['variant']} | {len(e['seeds'])} ({len(e['finished_seeds'])} finished) | {e['steps']} / {e['budget']} "
-            f"| {e['final_success_mean']:.2f} +- {e['final_success_ci95']:.2f} "
+            f"| {_mean_cell(e['final_success_mean'], e['final_success_ci95'], len(e['final_success_per_seed']))} "
             f"| {', '.join(f'{v:.2f}' for v in e['final_success_per_seed'])} "
             f"| {_held_out_cells(e)} "
             f"| {'not reached' if reach is None else reach} | {'-' if wall is None else f'{wall / 60:.0f} min'} "
@@ -242,7 +242,17 @@ def _held_out_cells(e: dict) -> str:
     if "held_out_success_mean" not in e:
         return "- | -"
     per_seed = ", ".join(f"{v:.2f}" for v in e["held_out_success_per_seed"])
-    return f"{e['held_out_success_mean']:.2f} +- {e['held_out_success_ci95']:.2f} | {per_seed}"
+    cell = _mean_cell(e["held_out_success_mean"], e["held_out_success_ci95"], len(e["held_out_success_per_seed"]))
+    return f"{cell} | {per_seed}"
+
+
+def _mean_cell(mean: float, ci95: float, seeds: int) -> str:
+    """"mean +- half-width"; one seed has no interval (mean_and_ci's 0 is not a measured spread)."""
+    return f"{mean:.2f} +- {ci95:.2f}" if seeds > 1 else f"{mean:.2f} (one seed, no interval)"
+
+
+def _seeds_label(n: int) -> str:
+    return "1 seed" if n == 1 else f"{n} seeds"
 
 
 def plot(variants: dict, png_path: Path, title: str) -> None:
@@ -263,7 +273,7 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
             if not steps.size:
                 continue
             mean, ci = mean_and_ci(success)
-            (line,) = ax.plot(steps, mean, label=f"{variant['variant']} ({success.shape[0]} seeds)")
+            (line,) = ax.plot(steps, mean, label=f"{variant['variant']} ({_seeds_label(success.shape[0])})")
             ax.fill_between(steps, np.clip(mean - ci, 0, 1), np.clip(mean + ci, 0, 1),
                             color=line.get_color(), alpha=0.2, lw=0)
         ax.set_title(task)
@@ -278,7 +288,7 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
             if variant["task"] != task or not steps.size:
                 continue
             mean, ci = mean_and_ci(success)
-            (line,) = ax.plot(steps, mean, label=f"{variant['variant']} ({success.shape[0]} seeds)")
+            (line,) = ax.plot(steps, mean, label=f"{variant['variant']} ({_seeds_label(success.shape[0])})")
             ax.fill_between(steps, np.clip(mean - ci, 0, 1), np.clip(mean + ci, 0, 1),
                             color=line.get_color(), alpha=0.2, lw=0)
             warmup = max(s["warmup"] for s in variant["seeds"].values())
