@@ -81,6 +81,63 @@ def config_path(tmp_path):
     return path
 
 
+def _overlap_config(tmp_path, overlap: bool):
+    path = tmp_path / f"overlap_{overlap}.toml"
+    path.write_text(SMALL.replace("tensorboard = false", f"tensorboard = false\noverlap = {str(overlap).lower()}"))
+    return path
+
+
+@pytest.mark.filterwarnings("error")
+def test_an_overlapped_run_equals_its_inline_twin_resumes_exactly_and_lags_the_sequential_one(tmp_path,
+                                                                                            monkeypatch):
+    """[train] overlap: the env in a worker process (rl/env_worker.py). The same run as the env
+    stepped in-process on the same schedule (InlineEnv), bit for bit; resumed mid-episode it
+    equals itself straight; and it differs from the sequential run only by the schedule (the
+    same warm-up data, then different updates)."""
+    from hpc_drake.rl import env_worker, trainer as trainer_module
+    from hpc_drake.rl.envutil import make_env
+
+    overlapped = _overlap_config(tmp_path, True)
+    assert _train([overlapped, "--out", tmp_path / "worker", "--steps", 300]) == 0
+    with monkeypatch.context() as patch:  # the same schedule with the env in this process
+        patch.setattr(trainer_module, "EnvWorker", lambda env_id, kwargs: env_worker.InlineEnv(make_env(env_id, kwargs)))
+        assert _train([overlapped, "--out", tmp_path / "inline", "--steps", 300]) == 0
+    a, b = _state(tmp_path / "worker"), _state(tmp_path / "inline")
+    _assert_same_tensors(a["agent"], b["agent"], "agent")
+    _assert_same_tensors(a["buffer"], b["buffer"], "buffer")
+    assert _csv_rows(tmp_path / "worker") == _csv_rows(tmp_path / "inline")
+
+    assert _train([overlapped, "--out", tmp_path / "resumed", "--steps", 250]) == 0  # stops mid-episode
+    assert _train([overlapped, "--out", tmp_path / "resumed", "--resume", "--steps", 300]) == 0
+    _assert_same_tensors(a["agent"], _state(tmp_path / "resumed")["agent"], "resumed agent")
+
+    assert _train([_overlap_config(tmp_path, False), "--out", tmp_path / "sequential", "--steps", 300]) == 0
+    c = _state(tmp_path / "sequential")
+    for key in ("env_steps", "episodes"):  # the same steps and episodes, and as many updates
+        assert a["counters"][key] == c["counters"][key], key
+    assert a["agent"]["updates"] == c["agent"]["updates"] == 251
+    warmup = 50
+    np.testing.assert_array_equal(a["buffer"]["data"]["action"][:warmup], c["buffer"]["data"]["action"][:warmup])
+    assert not torch.equal(a["agent"]["actor"]["body.0.weight"], c["agent"]["actor"]["body.0.weight"])
+
+
+def test_an_env_worker_reports_a_failing_env_in_one_line():
+    from hpc_drake.rl.env_worker import EnvWorker
+
+    with pytest.raises(RuntimeError, match=r"the env worker of NoSuchEnv-v0: ValueError: cannot make env") as error:
+        EnvWorker("NoSuchEnv-v0")
+    assert "\n" not in str(error.value)
+    worker = EnvWorker("Pendulum-v1")
+    obs, _ = worker.reset(seed=3)
+    env = gym.make("Pendulum-v1")
+    np.testing.assert_array_equal(obs, env.reset(seed=3)[0])
+    worker.step_async(np.zeros(1, np.float32))
+    with pytest.raises(RuntimeError, match="call step_wait first"):
+        worker.reset(seed=0)
+    np.testing.assert_array_equal(worker.step_wait()[0], env.step(np.zeros(1, np.float32))[0])
+    worker.close()
+
+
 @pytest.mark.filterwarnings("error")  # incl. "replaying the episode ... did not reproduce"
 def test_resume_gives_the_same_run_as_training_straight(config_path, tmp_path):
     straight, resumed = tmp_path / "straight", tmp_path / "resumed"

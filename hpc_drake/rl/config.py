@@ -59,6 +59,9 @@ class TrainConfig:
     torch_threads: int = 1  # 1 keeps runs bit-reproducible
     progress: bool = True  # tqdm bar (only shown on a terminal)
     tensorboard: bool = True  # only used when the tensorboard package is installed
+    # the training env in a process of its own, stepping while the learner updates
+    # (rl/env_worker.py: a deterministic schedule, the updates one transition behind)
+    overlap: bool = False
 
     def __post_init__(self):
         for name in ("total_steps", "eval_every", "eval_episodes", "eval_seed", "checkpoint_every", "seed"):

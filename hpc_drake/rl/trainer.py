@@ -40,6 +40,7 @@ import torch
 
 from hpc_drake.baselines.composenet_sac import ComposeNetSAC
 from hpc_drake.rl.config import ConfigError, ExperimentConfig, check_config
+from hpc_drake.rl.env_worker import EnvWorker
 from hpc_drake.rl.envutil import ActionMap, box_dim, describe_env, make_env, observation_feature_names, policy_fn
 from hpc_drake.rl.evaluate import HELD_OUT_SEEDS, evaluate_policy, write_json
 from hpc_drake.rl.logger import LOSS_COLUMNS, CSVLogger, Progress, TensorBoardLogger
@@ -241,6 +242,10 @@ class Trainer:
         self.agent = make_agent(config, obs_dim, act_dim, observation_feature_names(self.env, obs_dim))
         self.action_map = ActionMap(self.env.action_space, self.agent.kind)
         self.description = describe_env(self.env, config.env.id, self.agent.kind)
+        if train.overlap:  # the env steps in a process of its own (rl/env_worker.py)
+            self.env.close()
+            self.env = None
+            self.env = EnvWorker(config.env.id, config.env.kwargs)
         self.buffer = ReplayBuffer(obs_dim, act_dim, algo.buffer_size, n_step=algo.n_step, gamma=algo.gamma,
                                    seed=_seeds(train.seed, 1))
         self.rng = np.random.default_rng(_seeds(train.seed, 2))  # warm-up actions
@@ -322,7 +327,14 @@ class Trainer:
                 action = self.episode_actions[-1]
         else:
             action = self.agent.act(self.obs, deterministic=False)
-        next_obs, reward, terminated, truncated, info = self.env.step(self.action_map(action))
+        if self.config.train.overlap:
+            # the updates of this step run while the env steps (rl/env_worker.py): they sample
+            # the buffer before this step's transition is in it
+            self.env.step_async(self.action_map(action))
+            self._update(self.env_steps + 1)
+            next_obs, reward, terminated, truncated, info = self.env.step_wait()
+        else:
+            next_obs, reward, terminated, truncated, info = self.env.step(self.action_map(action))
         self.episode_actions.append(action)
         self.episode_rewards.append(float(reward))
         self.env_steps += 1
@@ -341,9 +353,20 @@ class Trainer:
                 self.buffer.truncate_episode(next_obs)
                 ended = True
 
-        if algo.normalize_obs and self.env_steps == algo.warmup_steps:
+        if not self.config.train.overlap:
+            self._update(self.env_steps)
+        if ended:
+            self._end_episode(info)
+        else:
+            self.obs = next_obs
+
+    def _update(self, env_steps: int) -> None:
+        """The gradient updates due once `env_steps` steps are taken (the statistics frozen
+        first, when the warm-up ends there)."""
+        algo = self.config.algo
+        if algo.normalize_obs and env_steps == algo.warmup_steps:
             self.agent.set_observation_statistics(*self.buffer.observation_statistics())
-        if self.env_steps >= algo.warmup_steps:
+        if env_steps >= algo.warmup_steps:
             self.update_credit += algo.updates_per_step
             while self.update_credit >= 1.0:
                 self.update_credit -= 1.0
@@ -353,10 +376,6 @@ class Trainer:
                 for key, value in losses.items():
                     self.loss_sums[key] = self.loss_sums.get(key, 0.0) + value
                 self.loss_count += 1
-        if ended:
-            self._end_episode(info)
-        else:
-            self.obs = next_obs
 
     def _start_episode(self) -> None:
         self.episode_seed = train_episode_seed(self.config.train.seed, self.episodes)
