@@ -21,6 +21,9 @@ Rows, each against its goal (issue 18):
   learner      one SAC gradient step, [256, 256], batch 256, one thread, against stable-baselines3's
                at the same sizes (learner_speed.py: flat SAC at obs 20 / act 7, picking's
                meta-SAC at its env's sizes)                                 goal <= 0.5x SB3
+  overlap      whole-run env steps/s (wall clock) of picking's meta-SAC and reaching's SAC with the
+               env in a worker process ([train] overlap) against in turn (overlap_speed.py)
+                                                                           measured (two idle cores)
 Absolute goals (ms, steps/s) were set on another machine's free core, where the plant alone
 took 1.07 ms per 50 ms step. This machine's figures are printed as measured and scaled to that
 core by the plant alone's time here over 1.07 ms (the plant's code is the same; Python code
@@ -50,6 +53,7 @@ import composition_speed  # noqa: E402
 import env_speed  # noqa: E402
 import learner_speed  # noqa: E402
 import osc_tracking  # noqa: E402
+import overlap_speed  # noqa: E402
 import sim_speed  # noqa: E402
 
 REFERENCE_PLANT_MS = 1.07  # the plant alone per 50 ms step, where the goals were set
@@ -164,6 +168,18 @@ def learner(table: Table, rounds: int, steps: int) -> None:
                   f"{med['before'] / med['sb3']:.2f}x)", "<= 0.5x SB3", ratio <= 0.5)
 
 
+def overlap(table: Table, steps: int, warmup: int) -> None:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in overlap_speed.CASES:
+            sequential = overlap_speed.run(name, False, steps, warmup, Path(tmp))
+            overlapped = overlap_speed.run(name, True, steps, warmup, Path(tmp))
+            table.add(f"whole-run env steps/s, {name}: in turn, overlapped",
+                      f"{sequential:.1f}, {overlapped:.1f} = {overlapped / sequential:.2f}x",
+                      "measured (two idle cores)", None)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300, help="env steps per timed run")
@@ -172,6 +188,7 @@ def main() -> None:
     parser.add_argument("--only-envs", default="", help="only the meta env cases whose label contains this")
     parser.add_argument("--learner-rounds", type=int, default=5, help="alternating rounds of the gradient-step timing")
     parser.add_argument("--learner-steps", type=int, default=20, help="gradient steps per contender and round")
+    parser.add_argument("--overlap-steps", type=int, default=3000, help="env steps per overlap run (0: skip)")
     args = parser.parse_args()
     start = time.time()
     load = os.getloadavg()[0]
@@ -183,6 +200,8 @@ def main() -> None:
     inference(table)
     meta_envs(table, plant, args.steps, args.repeats, args.only_envs)
     learner(table, args.learner_rounds, args.learner_steps)
+    if args.overlap_steps:
+        overlap(table, args.overlap_steps, args.overlap_steps // 3)
     print(f"\n{table.markdown()}\n\n({time.time() - start:.0f} s; load average {load:.2f} at the start, "
           f"{os.getloadavg()[0]:.2f} at the end)")
 
