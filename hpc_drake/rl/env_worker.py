@@ -79,7 +79,9 @@ class EnvWorker:
         try:
             status, value = self._connection.recv()
         except EOFError:
-            raise RuntimeError(f"the env worker of {self.env_id} died (exit code {self._process.exitcode})") from None
+            self._process.join(timeout=5)
+            raise RuntimeError(f"the env worker of {self.env_id} died (exit code {self._process.exitcode}; a script that "
+                               f"trains with overlap needs an `if __name__ == \"__main__\":` guard)") from None
         if status == "error":
             raise RuntimeError(f"the env worker of {self.env_id}: {value}")
         return value
