@@ -244,7 +244,7 @@ class Trainer:
         self.description = describe_env(self.env, config.env.id, self.agent.kind)
         if train.overlap:  # the env steps in a process of its own (rl/env_worker.py)
             self.env.close()
-            self.env = None
+            self.env = None  # so that close() does not close it again if the worker fails to start
             self.env = EnvWorker(config.env.id, config.env.kwargs)
         self.buffer = ReplayBuffer(obs_dim, act_dim, algo.buffer_size, n_step=algo.n_step, gamma=algo.gamma,
                                    seed=_seeds(train.seed, 1))
