@@ -1,6 +1,6 @@
-"""Checks the humanoid's and the half-cheetah's env tests share (tests/test_humanoid.py,
-tests/test_cheetah.py): both envs are hpc_drake.humanoid.env_base.LocomotionEnv's, with a
-jog of two primitives in meta mode."""
+"""Checks the humanoid's, the half-cheetah's and the walker's env tests share
+(tests/test_humanoid.py, tests/test_cheetah.py, tests/test_walker.py): their envs are
+hpc_drake.humanoid.env_base.LocomotionEnv's, with a jog of two primitives in meta mode."""
 
 from __future__ import annotations
 
@@ -68,3 +68,18 @@ def train_meta_sac_smoke(out_dir, env_id: str, env_kwargs: dict, total_steps: in
     summary = Trainer(config).train()
     assert summary["env_steps"] == total_steps and summary["updates"] > 0
     return load_policy(out_dir / "run" / "last", kind="meta_policy")
+
+
+def check_configs_fit(expected: dict[str, tuple[str, str]]) -> None:
+    """Each training/configs/NAME.toml of `expected` (NAME -> (env id after hpc_drake/, algo))
+    loads, names that env and algo, and fits its env (kwargs and algo checked)."""
+    from pathlib import Path
+
+    from hpc_drake.rl.config import check_algo_fits_env, check_env_kwargs, load_config
+
+    root = Path(__file__).resolve().parents[1] / "training" / "configs"
+    for name, (env_id, algo) in expected.items():
+        config = load_config(root / f"{name}.toml")
+        assert config.env.id == f"hpc_drake/{env_id}" and config.algo_name == algo
+        check_env_kwargs(config.env.id, config.env.kwargs, name)
+        check_algo_fits_env(config)

@@ -14,8 +14,8 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
-from locomotion_checks import (check_ablation_rule, check_env_unbounded, check_samples_reproducibly,
-                               train_meta_sac_smoke)
+from locomotion_checks import (check_ablation_rule, check_configs_fit, check_env_unbounded,
+                               check_samples_reproducibly, train_meta_sac_smoke)
 from hpc_drake.cheetah import tasks
 from hpc_drake.cheetah.env import OBSERVATION_DIM, PLACEHOLDER_SEEDS, CheetahEnv
 from hpc_drake.cheetah.model import JOINT_NAMES, XML_NAME, add_half_cheetah
@@ -315,18 +315,9 @@ def test_meta_with_a_missing_checkpoint_names_it(tmp_path):
 
 
 def test_the_configs_load_and_fit_their_envs():
-    from pathlib import Path
-
-    from hpc_drake.rl.config import check_algo_fits_env, check_env_kwargs, load_config
-
-    root = Path(__file__).resolve().parents[1] / "training" / "configs"
     expected = {"cheetah_walk": ("CheetahWalk-v0", "sac"), "cheetah_run": ("CheetahRun-v0", "sac"),
                 "cheetah_jog": ("CheetahJog-v0", "meta_sac"), "cheetah_jog_flat": ("CheetahJog-v0", "sac")}
-    for name, (env_id, algo) in expected.items():
-        config = load_config(root / f"{name}.toml")
-        assert config.env.id == f"hpc_drake/{env_id}" and config.algo_name == algo
-        check_env_kwargs(config.env.id, config.env.kwargs, name)
-        check_algo_fits_env(config)
+    check_configs_fit(expected)
 
 
 def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):

@@ -14,8 +14,8 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
-from locomotion_checks import (check_ablation_rule, check_env_unbounded, check_samples_reproducibly,
-                               train_meta_sac_smoke)
+from locomotion_checks import (check_ablation_rule, check_configs_fit, check_env_unbounded,
+                               check_samples_reproducibly, train_meta_sac_smoke)
 from hpc_drake.humanoid.model import joint_anchors_in_world
 from hpc_drake.humanoid.primitives import PlaceholderGaussian
 from hpc_drake.walker import tasks
@@ -237,18 +237,9 @@ def test_bad_kwargs_give_one_line_errors(env_id, kwargs, match):
 
 
 def test_the_configs_load_and_fit_their_envs():
-    from pathlib import Path
-
-    from hpc_drake.rl.config import check_algo_fits_env, check_env_kwargs, load_config
-
-    root = Path(__file__).resolve().parents[1] / "training" / "configs"
     expected = {"walker_walk": ("WalkerWalk-v0", "sac"), "walker_run": ("WalkerRun-v0", "sac"),
                 "walker_jog": ("WalkerJog-v0", "meta_sac"), "walker_jog_flat": ("WalkerJog-v0", "sac")}
-    for name, (env_id, algo) in expected.items():
-        config = load_config(root / f"{name}.toml")
-        assert config.env.id == f"hpc_drake/{env_id}" and config.algo_name == algo
-        check_env_kwargs(config.env.id, config.env.kwargs, name)
-        check_algo_fits_env(config)
+    check_configs_fit(expected)
 
 
 def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):

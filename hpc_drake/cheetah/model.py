@@ -65,18 +65,20 @@ JOINT_NAMES = ("rootx", "rootz", "rooty", "bthigh", "bshin", "bfoot", "fthigh", 
 
 
 @dataclass
-class HalfCheetah:
-    """Handles of the half-cheetah in a DiagramBuilder (the plant is finalized)."""
+class PlanarModel:
+    """Handles of a planar Gymnasium model in a DiagramBuilder (the plant is finalized): a torso
+    on the rootx, rootz slides and the rooty hinge, six motors on the legs (the half-cheetah
+    here, the walker in hpc_drake.walker.model)."""
 
     plant: MultibodyPlant
     scene_graph: SceneGraph
     model: ModelInstanceIndex
     mjcf: MjcfModel
     torque_gains: np.ndarray  # (6,) N m per unit action: the motors' gear
-    actuation: Gain  # input: action in [-1, 1]^6 (file's motor order) -> plant actuation
+    actuation: Gain  # input: action in [-1, 1]^6 (the file's motor order) -> plant actuation
     parse_warnings: tuple[str, ...]
-    position_indices: np.ndarray  # (9,) plant position index of each of JOINT_NAMES
-    velocity_indices: np.ndarray  # (9,) plant velocity index of each of JOINT_NAMES
+    position_indices: np.ndarray  # plant position index of each joint, in the file's order
+    velocity_indices: np.ndarray  # plant velocity index of each joint, in the file's order
 
     @property
     def actuator_names(self) -> list[str]:
@@ -94,6 +96,17 @@ class HalfCheetah:
         q[self.position_indices], v[self.velocity_indices] = qpos, qvel
         self.plant.SetPositions(plant_context, q)
         self.plant.SetVelocities(plant_context, v)
+
+
+def joint_state_indices(plant, model, names) -> tuple[np.ndarray, np.ndarray]:
+    """(position, velocity) indices in the plant's state of the single-dof joints `names`."""
+    joints = [plant.GetJointByName(name, model) for name in names]
+    return np.array([j.position_start() for j in joints]), np.array([j.velocity_start() for j in joints])
+
+
+@dataclass
+class HalfCheetah(PlanarModel):
+    """Handles of the half-cheetah (JOINT_NAMES' order)."""
 
 
 def half_cheetah_text_with_total_mass(mjcf: MjcfModel) -> str:
@@ -118,6 +131,5 @@ def add_half_cheetah(builder, time_step: float = DEFAULT_TIME_STEP,
     model, warnings = parse_mjcf(plant, mjcf, MODEL_NAME, text=half_cheetah_text_with_total_mass(mjcf))
     remove_parsed_actuators(plant, model, mjcf)
     gains, actuation = finish_mjcf_plant(builder, plant, scene_graph, model, mjcf, contact_properties(FRICTION))
-    joints = [plant.GetJointByName(name, model) for name in JOINT_NAMES]
     return HalfCheetah(plant, scene_graph, model, mjcf, gains, actuation, warnings,
-                       np.array([j.position_start() for j in joints]), np.array([j.velocity_start() for j in joints]))
+                       *joint_state_indices(plant, model, JOINT_NAMES))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import gymnasium as gym
+from hpc_drake.humanoid.registration import register_locomotion_ids
 
 # env id -> task name (hpc_drake.cheetah.tasks)
 CHEETAH_ENV_IDS = {
@@ -13,7 +13,4 @@ CHEETAH_ENV_IDS = {
 
 
 def register_cheetah_envs() -> None:
-    for env_id, task in CHEETAH_ENV_IDS.items():
-        if env_id not in gym.registry:
-            # the env truncates at its time limit itself (as the humanoid's), no TimeLimit wrapper
-            gym.register(env_id, entry_point="hpc_drake.cheetah.env:CheetahEnv", kwargs={"task": task})
+    register_locomotion_ids(CHEETAH_ENV_IDS, "hpc_drake.cheetah.env:CheetahEnv")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hpc_drake.humanoid.tasks import HumanoidTaskSpec as VelocityTaskSpec  # the same fields
-from hpc_drake.humanoid.tasks import velocity_task_spec  # the same lookup and target check
+from hpc_drake.humanoid.tasks import velocity_task_spec, velocity_tracking  # the same lookup, check and term
 
 WALK_TARGET_VELOCITY = 1.0  # m/s
 RUN_TARGET_VELOCITY = 4.0  # m/s
@@ -57,7 +57,7 @@ class StepReward:
 
 def step_reward(x_velocity: float, target_velocity: float, action: np.ndarray) -> StepReward:
     """The reward terms of one env step (module doc); action in [-1, 1]^6."""
-    forward = FORWARD_REWARD_WEIGHT * (target_velocity - abs(x_velocity - target_velocity))
+    forward = velocity_tracking(x_velocity, target_velocity, FORWARD_REWARD_WEIGHT)
     action = np.asarray(action, dtype=float)
     ctrl_cost = CTRL_COST_WEIGHT * float(action @ action)
     return StepReward(forward - ctrl_cost, forward, ctrl_cost)

@@ -20,7 +20,13 @@ def register_humanoid_envs() -> None:
 
     register_cheetah_envs()
     register_walker_envs()
-    for env_id, task in HUMANOID_ENV_IDS.items():
+    register_locomotion_ids(HUMANOID_ENV_IDS, "hpc_drake.humanoid.env:HumanoidEnv")
+
+
+def register_locomotion_ids(env_ids: dict[str, str], entry_point: str) -> None:
+    """Register each env id -> task of a locomotion model (the humanoid's, the half-cheetah's,
+    the walker's) once."""
+    for env_id, task in env_ids.items():
         if env_id not in gym.registry:
             # the env truncates at its time limit itself (as the arm's), no TimeLimit wrapper
-            gym.register(env_id, entry_point="hpc_drake.humanoid.env:HumanoidEnv", kwargs={"task": task})
+            gym.register(env_id, entry_point=entry_point, kwargs={"task": task})

@@ -84,6 +84,12 @@ def velocity_task_spec(model: str, targets: dict[str, float], children: dict[str
     return HumanoidTaskSpec(name, v, tuple(action_names), children[name])
 
 
+def velocity_tracking(x_velocity: float, target_velocity: float, weight: float) -> float:
+    """weight x (v* - |v - v*|): the forward term of every locomotion task here (module doc;
+    the half-cheetah's and the walker's too)."""
+    return weight * (target_velocity - abs(x_velocity - target_velocity))
+
+
 def is_healthy(torso_z: float) -> bool:
     low, high = HEALTHY_Z_RANGE
     return low < torso_z < high
@@ -91,6 +97,8 @@ def is_healthy(torso_z: float) -> bool:
 
 @dataclass(frozen=True)
 class StepReward:
+    """The terms of one step of a task with a healthy range (the humanoid's, the walker's)."""
+
     reward: float
     forward: float
     healthy: float
@@ -100,7 +108,7 @@ class StepReward:
 
 def step_reward(x_velocity: float, target_velocity: float, action: np.ndarray, torso_z: float) -> StepReward:
     """The reward terms of one env step (module doc); action in [-1, 1]^17."""
-    forward = FORWARD_REWARD_WEIGHT * (target_velocity - abs(x_velocity - target_velocity))
+    forward = velocity_tracking(x_velocity, target_velocity, FORWARD_REWARD_WEIGHT)
     healthy = is_healthy(torso_z)
     ctrl = CTRL_RANGE * np.asarray(action, dtype=float)
     ctrl_cost = CTRL_COST_WEIGHT * float(ctrl @ ctrl)

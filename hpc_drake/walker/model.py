@@ -28,12 +28,11 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
-import numpy as np
-from pydrake.geometry import ProximityProperties, RoleAssign, SceneGraph
-from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
-from pydrake.multibody.tree import BodyIndex, JointActuatorIndex, ModelInstanceIndex
-from pydrake.systems.primitives import Gain
+from pydrake.geometry import ProximityProperties, RoleAssign
+from pydrake.multibody.plant import CoulombFriction
+from pydrake.multibody.tree import BodyIndex, JointActuatorIndex
 
+from hpc_drake.cheetah.model import PlanarModel, joint_state_indices
 from hpc_drake.humanoid.mjcf import MjcfModel, gymnasium_xml_path, read_mjcf
 from hpc_drake.humanoid.model import contact_properties, finish_mjcf_plant, parse_mjcf
 from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION, add_point_contact_plant
@@ -58,36 +57,10 @@ JOINT_NAMES = ("rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_join
 
 
 @dataclass
-class Walker2d:
-    """Handles of the walker in a DiagramBuilder (the plant is finalized)."""
+class Walker2d(PlanarModel):
+    """Handles of the walker (JOINT_NAMES' order)."""
 
-    plant: MultibodyPlant
-    scene_graph: SceneGraph
-    model: ModelInstanceIndex
-    mjcf: MjcfModel
-    torque_gains: np.ndarray  # (6,) N m per unit action: the motors' gear
-    actuation: Gain  # input: action in [-1, 1]^6 (the file's motor order) -> plant actuation
-    parse_warnings: tuple[str, ...]
-    position_indices: np.ndarray  # (9,) plant position index of each of JOINT_NAMES
-    velocity_indices: np.ndarray  # (9,) plant velocity index of each of JOINT_NAMES
     pair_frictions: dict[str, float]  # body geom name -> its friction against the floor (the file's)
-
-    @property
-    def actuator_names(self) -> list[str]:
-        return [self.plant.get_joint_actuator(i).name() for i in self.plant.GetJointActuatorIndices(self.model)]
-
-    def mujoco_state(self, plant_context) -> tuple[np.ndarray, np.ndarray]:
-        """(qpos, qvel) in MuJoCo's order from the plant's state."""
-        q = self.plant.GetPositions(plant_context)
-        v = self.plant.GetVelocities(plant_context)
-        return q[self.position_indices], v[self.velocity_indices]
-
-    def set_mujoco_state(self, plant_context, qpos, qvel) -> None:
-        q = np.zeros(self.plant.num_positions())
-        v = np.zeros(self.plant.num_velocities())
-        q[self.position_indices], v[self.velocity_indices] = qpos, qvel
-        self.plant.SetPositions(plant_context, q)
-        self.plant.SetVelocities(plant_context, v)
 
 
 def geom_frictions(mjcf: MjcfModel) -> dict[str, float]:
@@ -152,7 +125,5 @@ def add_walker2d(builder, time_step: float = DEFAULT_TIME_STEP,
     pair_frictions = {name: max(mu, floor) for name, mu in frictions.items()}
     gains, actuation = finish_mjcf_plant(builder, plant, scene_graph, model, mjcf, contact_properties(floor))
     set_geom_frictions(plant, scene_graph, pair_frictions)
-    joints = [plant.GetJointByName(name, model) for name in JOINT_NAMES]
     return Walker2d(plant, scene_graph, model, mjcf, gains, actuation, warnings,
-                    np.array([j.position_start() for j in joints]), np.array([j.velocity_start() for j in joints]),
-                    pair_frictions)
+                    *joint_state_indices(plant, model, JOINT_NAMES), pair_frictions)

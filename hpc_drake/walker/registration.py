@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import gymnasium as gym
+from hpc_drake.humanoid.registration import register_locomotion_ids
 
 # env id -> task name (hpc_drake.walker.tasks)
 WALKER_ENV_IDS = {
@@ -13,7 +13,4 @@ WALKER_ENV_IDS = {
 
 
 def register_walker_envs() -> None:
-    for env_id, task in WALKER_ENV_IDS.items():
-        if env_id not in gym.registry:
-            # the env truncates at its time limit itself (as the humanoid's), no TimeLimit wrapper
-            gym.register(env_id, entry_point="hpc_drake.walker.env:WalkerEnv", kwargs={"task": task})
+    register_locomotion_ids(WALKER_ENV_IDS, "hpc_drake.walker.env:WalkerEnv")

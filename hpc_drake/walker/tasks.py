@@ -23,12 +23,10 @@ reach before its meta-policies train.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from hpc_drake.humanoid.tasks import HumanoidTaskSpec as VelocityTaskSpec  # the same fields
-from hpc_drake.humanoid.tasks import velocity_task_spec  # the same lookup and target check
+from hpc_drake.humanoid.tasks import StepReward, velocity_task_spec, velocity_tracking  # the same terms, lookup, check
 
 WALK_TARGET_VELOCITY = 1.0  # m/s
 RUN_TARGET_VELOCITY = 2.5  # m/s
@@ -59,19 +57,10 @@ def is_healthy(torso_z: float, torso_angle: float) -> bool:
     return z_low < torso_z < z_high and a_low < torso_angle < a_high
 
 
-@dataclass(frozen=True)
-class StepReward:
-    reward: float
-    forward: float
-    healthy: float
-    ctrl_cost: float
-    terminated: bool
-
-
 def step_reward(x_velocity: float, target_velocity: float, action: np.ndarray, torso_z: float,
                 torso_angle: float) -> StepReward:
     """The reward terms of one env step (module doc); action in [-1, 1]^6."""
-    forward = FORWARD_REWARD_WEIGHT * (target_velocity - abs(x_velocity - target_velocity))
+    forward = velocity_tracking(x_velocity, target_velocity, FORWARD_REWARD_WEIGHT)
     healthy = is_healthy(torso_z, torso_angle)
     action = np.asarray(action, dtype=float)
     ctrl_cost = CTRL_COST_WEIGHT * float(action @ action)
