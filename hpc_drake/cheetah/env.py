@@ -29,7 +29,6 @@ from pydrake.systems.primitives import MatrixGain
 from hpc_drake.cheetah import tasks
 from hpc_drake.cheetah.model import DEFAULT_TIME_STEP, JOINT_NAMES, add_half_cheetah
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as cheetah.env.MODES)
-from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 
 OBSERVATION_NAMES = tuple(f"{j}_position" for j in JOINT_NAMES[1:]) + tuple(f"{j}_velocity" for j in JOINT_NAMES)
 OBSERVATION_DIM = len(OBSERVATION_NAMES)  # 17
@@ -39,17 +38,11 @@ PLACEHOLDER_SEEDS = {tasks.WALK: 1, tasks.RUN: 2}
 class CheetahEnv(LocomotionEnv):
     metadata = {"render_modes": [], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
     _tasks = tasks
+    _default_time_step = DEFAULT_TIME_STEP
+    observation_names = OBSERVATION_NAMES
     _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
     _render_error = "the half-cheetah envs do not render"
-
-    def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
-                 deterministic: bool = False, target_velocity: float | None = None,
-                 max_episode_steps: int | None = None, time_step: float = DEFAULT_TIME_STEP,
-                 contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION, render_mode: str | None = None):
-        super().__init__(task, mode, primitives, composition, deterministic, target_velocity, max_episode_steps,
-                         time_step, contact_approximation, render_mode)
-        self.observation_names = OBSERVATION_NAMES
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):

@@ -26,7 +26,6 @@ import numpy as np
 from hpc_drake.humanoid import tasks
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as humanoid.env.MODES)
 from hpc_drake.humanoid.model import DEFAULT_TIME_STEP, add_humanoid, initial_positions
-from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 from hpc_drake.humanoid.observation import (OBSERVATION_DIM, HumanoidObservation, drake_to_mujoco, mujoco_to_drake,
                                             observation_slices)
 from hpc_drake.humanoid.primitives import PLACEHOLDER_SEEDS
@@ -35,17 +34,15 @@ from hpc_drake.humanoid.primitives import PLACEHOLDER_SEEDS
 class HumanoidEnv(LocomotionEnv):
     metadata = {"render_modes": [], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
     _tasks = tasks
+    _default_time_step = DEFAULT_TIME_STEP
     _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
     _render_error = "the humanoid envs do not render yet"
 
-    def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
-                 deterministic: bool = False, target_velocity: float | None = None,
-                 max_episode_steps: int | None = None, time_step: float = DEFAULT_TIME_STEP,
-                 contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION, render_mode: str | None = None):
-        super().__init__(task, mode, primitives, composition, deterministic, target_velocity, max_episode_steps,
-                         time_step, contact_approximation, render_mode)
-        self.observation_slices = observation_slices()
+    @property
+    def observation_slices(self) -> dict[str, slice]:
+        """Where each of Humanoid-v5's observation blocks lies (humanoid.observation)."""
+        return observation_slices()
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):

@@ -13,7 +13,7 @@ tick (humanoid.controller.apply_step_action / advance_one_step, which use this c
 attributes), then the forward velocity of the subclass's x position over the step.
 
 A subclass sets `_tasks` (its task module: POLICY_PERIOD, MAX_EPISODE_STEPS, JOG, task_spec),
-`_observation_dim`, `_placeholder_seeds` (humanoid.primitives.resolve_primitive's) and
+`_default_time_step` (its model's plant step), `_observation_dim`, `_placeholder_seeds` (humanoid.primitives.resolve_primitive's) and
 `_render_error`, and gives the model (`_add_model`), its observation system, its reset state
 and limits (`_init_default_state`, `_draw_reset_state`), its x position and its step reward
 (`_step_reward`).
@@ -30,19 +30,24 @@ from hpc_drake.composition import RULES
 from hpc_drake.humanoid.controller import advance_one_step, apply_step_action, build_composed_controller
 from hpc_drake.humanoid.model import drake_warnings_collected
 from hpc_drake.humanoid.primitives import resolve_primitives
+from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 
 MODES = ("flat", "meta")
 
 
 class LocomotionEnv(gym.Env):
     _tasks = None  # the subclass's task module
+    _default_time_step: float  # s, the model's plant step
     _observation_dim: int
     _placeholder_seeds: dict[str, int]
     _render_error: str  # "the ... envs do not render"
 
-    def __init__(self, task: str, mode: str, primitives, composition: str, deterministic: bool,
-                 target_velocity: float | None, max_episode_steps: int | None, time_step: float,
-                 contact_approximation: str, render_mode: str | None):
+    def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
+                 deterministic: bool = False, target_velocity: float | None = None,
+                 max_episode_steps: int | None = None, time_step: float | None = None,
+                 contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION, render_mode: str | None = None):
+        # time_step None: the model's own plant step (the subclass's _default_time_step)
+        time_step = self._default_time_step if time_step is None else time_step
         self._check_kwargs(mode, composition, render_mode, time_step, max_episode_steps)
         self.mode, self.composition, self.deterministic = mode, composition, bool(deterministic)
         self.render_mode = None

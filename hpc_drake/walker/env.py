@@ -26,7 +26,6 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain, Saturation
 
 from hpc_drake.humanoid.env_base import LocomotionEnv
-from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 from hpc_drake.walker import tasks
 from hpc_drake.walker.model import DEFAULT_TIME_STEP, JOINT_NAMES, add_walker2d
 
@@ -59,17 +58,11 @@ def walker_observation(walker):
 class WalkerEnv(LocomotionEnv):
     metadata = {"render_modes": [], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
     _tasks = tasks
+    _default_time_step = DEFAULT_TIME_STEP
+    observation_names = OBSERVATION_NAMES
     _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
     _render_error = "the walker envs do not render"
-
-    def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
-                 deterministic: bool = False, target_velocity: float | None = None,
-                 max_episode_steps: int | None = None, time_step: float = DEFAULT_TIME_STEP,
-                 contact_approximation: str = DEFAULT_CONTACT_APPROXIMATION, render_mode: str | None = None):
-        super().__init__(task, mode, primitives, composition, deterministic, target_velocity, max_episode_steps,
-                         time_step, contact_approximation, render_mode)
-        self.observation_names = OBSERVATION_NAMES
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):
