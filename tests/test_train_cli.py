@@ -13,7 +13,7 @@ import torch
 
 from hpc_drake.rl import evaluate, train
 from hpc_drake.rl.config import ConfigError, load_config
-from hpc_drake.rl.trainer import CHECKPOINT_NAME, Trainer, train_episode_seed
+from hpc_drake.rl.trainer import CHECKPOINT_NAME, Trainer, config_differences, train_episode_seed
 
 SMALL = """
 [env]
@@ -289,6 +289,18 @@ def test_resume_refuses_a_different_config(config_path, tmp_path):
         train.train_from_args(_parse(train, [config_path, "--out", run, "--resume"]))
     with pytest.raises(FileExistsError):  # and a fresh run does not clobber an existing one
         train.train_from_args(_parse(train, [config_path, "--out", run]))
+
+
+def test_a_field_added_after_a_run_was_saved_counts_as_its_default(config_path):
+    """A checkpoint written before [train] overlap existed resumes under a config that leaves it
+    at its default (False), and not under one that turns it on."""
+    current = load_config(config_path).to_dict()
+    saved = {table: dict(values) for table, values in current.items()}
+    del saved["train"]["overlap"], saved["env"]["eval_kwargs"]
+    assert config_differences(saved, current) == []
+    current["train"]["overlap"], current["env"]["eval_kwargs"] = True, {"deterministic": True}
+    assert config_differences(saved, current) == [("env", "eval_kwargs", {}, {"deterministic": True}),
+                                                  ("train", "overlap", False, True)]
 
 
 @pytest.mark.filterwarnings("error")

@@ -93,6 +93,20 @@ class ExperimentConfig:
         return {**self.env.kwargs, **self.env.eval_kwargs}
 
 
+def field_default(table: str, algo_name: str | None, key: str):
+    """The default this code gives field `key` of `table` ("env", "algo", "train"; the [algo]
+    fields are those of `algo_name`'s dataclass), or None when it has none: a run saved before a
+    field existed ran with what its default does now."""
+    cls = {"env": EnvConfig, "train": TrainConfig}.get(table) or ALGORITHMS.get(algo_name)
+    for f in dataclasses.fields(cls) if cls is not None else ():
+        if f.name == key:
+            if f.default is not dataclasses.MISSING:
+                return f.default
+            if f.default_factory is not dataclasses.MISSING:
+                return f.default_factory()
+    return None
+
+
 def load_config(path) -> ExperimentConfig:
     """Read and check a TOML training config."""
     path = Path(path)

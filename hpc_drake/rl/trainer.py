@@ -39,7 +39,7 @@ import numpy as np
 import torch
 
 from hpc_drake.baselines.composenet_sac import ComposeNetSAC
-from hpc_drake.rl.config import ConfigError, ExperimentConfig, check_config
+from hpc_drake.rl.config import ConfigError, ExperimentConfig, check_config, field_default
 from hpc_drake.rl.env_worker import EnvWorker
 from hpc_drake.rl.envutil import ActionMap, box_dim, describe_env, make_env, observation_feature_names, policy_fn
 from hpc_drake.rl.evaluate import HELD_OUT_SEEDS, evaluate_policy, write_json
@@ -60,15 +60,19 @@ RESUMABLE_CHANGES = {"total_steps", "out_dir", "progress", "tensorboard", "eval_
 def config_differences(saved: dict, current: dict) -> list[tuple[str, str, object, object]]:
     """(table, key, saved value, current value) for every field of [env], [algo] and [train]
     where a run's saved config and the one it would resume with differ, beyond
-    RESUMABLE_CHANGES (what a resumed run may change without becoming another run)."""
+    RESUMABLE_CHANGES (what a resumed run may change without becoming another run). A field
+    the saved config lacks (it was added to the code after the run was saved) counts as its
+    default."""
     diffs = []
+    algo_name = saved.get("algo", {}).get("name")
     for table in ("env", "algo", "train"):
         before, now = saved.get(table, {}), current[table]
         for key in sorted(set(before) | set(now)):
             if table == "train" and key in RESUMABLE_CHANGES:
                 continue
-            if before.get(key) != now.get(key):
-                diffs.append((table, key, before.get(key), now.get(key)))
+            was = before[key] if key in before else field_default(table, algo_name, key)
+            if was != now.get(key):
+                diffs.append((table, key, was, now.get(key)))
     return diffs
 
 
