@@ -58,7 +58,19 @@ def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_p
     for name in ("speed.png", "episode.png", "joints.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     summary = (tmp_path / "summary.md").read_text()
-    assert "| 0.5 |" in summary and "the command" in summary
+    assert "| 0.5 |" in summary and "the command" in summary and "| 0/1 |" in summary  # no fall in 6 steps
+
+
+def test_a_walker_blend_that_falls_is_counted_and_shown(tmp_path):
+    """The walker can fall: the placeholder primitives' zero-mean blend (zero torque) collapses
+    it, which the healthy termination ends before the 300-step limit (67 steps from seed 7)."""
+    result, _, _ = jog_failure.measure([], None, "hpc_drake/WalkerJog-v0", episodes=1, seed=7, weights=(0.0, 1.0),
+                                       env_kwargs={"primitives": "placeholder", "max_episode_steps": 300},
+                                       log=lambda line: None)
+    for row in result["speed_vs_weight"]:
+        assert row["falls"] == 1 and row["mean_length"] < 300
+    jog_failure.write_summary(result, tmp_path / "summary.md", "the command")
+    assert "| 1/1 |" in (tmp_path / "summary.md").read_text()
 
 
 @pytest.mark.parametrize("argv, match", [

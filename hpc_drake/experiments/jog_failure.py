@@ -11,8 +11,10 @@ and the run's):
 1. speed against fixed weights: weights (1 - w, w) over (walk, run) held for whole episodes,
    w in --weights (DEFAULT_WEIGHTS: tenths, and finer near 1, where the speed changes: eq. (2)
    weighs each primitive by w / std^2, and the walking primitive's smaller std keeps its gait
-   up to large w); the forward speed each gives (the speeds a composition of the two can hold). w = 0 is the walking primitive alone and w = 1 the running one (the meta env
-   replays the flat primitive exactly there, a test in tests/test_cheetah.py).
+   up to large w); the forward speed each gives (the speeds a composition of the two can hold)
+   and how many episodes end in a fall (the healthy termination of a model that can fall; the
+   half-cheetah cannot). w = 0 is the walking primitive alone and w = 1 the running one (the
+   meta env replays the flat primitive exactly there, a test in tests/test_cheetah.py).
 2. each trained jog meta-policy (--meta, one per training seed): its speed and return over
    the episodes, and its first episode's speed and weights per step.
 3. the flat SAC jog (--flat), trained on the same env without primitives: the jog that the
@@ -45,8 +47,9 @@ SMOOTHING_S = 1.0  # the speed trace's moving average (a stride is a fraction of
 
 
 def joint_velocity_columns(env) -> tuple[list[int], list[str]]:
-    """(observation columns, names) of the actuated joints' velocities: the half-cheetah names
-    its observation (`observation_names`), the humanoid slices it (`observation_slices`)."""
+    """(observation columns, names) of the actuated joints' velocities: the half-cheetah and the
+    walker name their observation (`observation_names`), the humanoid slices it
+    (`observation_slices`)."""
     base = env.unwrapped
     actuated = list(base.task_spec.action_names)
     names = getattr(base, "observation_names", None)
@@ -67,7 +70,7 @@ def run_episodes(env, policy, episodes: int, seed: int, columns) -> dict:
         for name in base.primitive_names:
             system = base.controller.GetSubsystemByName(f"{name}_primitive")
             primitive_ports.append((system.GetOutputPort("action_std"), system))
-    returns, lengths, velocities, weights, stds, joints = [], [], [], [], [], []
+    returns, lengths, fell, velocities, weights, stds, joints = [], [], [], [], [], [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
         total, done, v, w = 0.0, False, [], []
@@ -83,9 +86,10 @@ def run_episodes(env, policy, episodes: int, seed: int, columns) -> dict:
             joints.append(np.asarray(obs, float)[columns])
         returns.append(total)
         lengths.append(len(v))
+        fell.append(bool(terminated))  # the healthy termination; the time limit truncates
         velocities.append(v)
         weights.append(np.array(w))
-    return {"returns": returns, "lengths": lengths, "velocities": velocities, "weights": weights,
+    return {"returns": returns, "lengths": lengths, "fell": fell, "velocities": velocities, "weights": weights,
             "primitive_stds": np.array(stds), "joint_velocities": np.array(joints)}
 
 
@@ -119,7 +123,7 @@ def summarise(run: dict) -> dict:
     """The JSON record of run_episodes' result (the per-step arrays left out)."""
     record = {"mean_return": float(np.mean(run["returns"])), "std_return": float(np.std(run["returns"])),
               "returns": [float(r) for r in run["returns"]], "mean_length": float(np.mean(run["lengths"])),
-              "speed": speed_summary(run["velocities"])}
+              "falls": int(sum(run["fell"])), "speed": speed_summary(run["velocities"])}
     if any(len(w) for w in run["weights"]):
         all_weights = np.concatenate([w for w in run["weights"] if len(w)])
         record["mean_weights"] = [float(x) for x in all_weights.mean(axis=0)]
@@ -166,7 +170,7 @@ def plot_speed_vs_weight(result: dict, path: Path) -> None:
     targets = result["targets"]
 
     plt = _pyplot()
-    fig, (ax, share_ax) = plt.subplots(2, 1, sharex=True, figsize=(7, 6.2), height_ratios=(2.2, 1))
+    fig, (ax, share_ax, fall_ax) = plt.subplots(3, 1, sharex=True, figsize=(7, 7.6), height_ratios=(2.2, 1, 0.8))
     sweep = result["speed_vs_weight"]
     w = np.array([row["w_run"] for row in sweep])
     mean = np.array([row["speed"]["mean"] for row in sweep])
@@ -194,8 +198,13 @@ def plot_speed_vs_weight(result: dict, path: Path) -> None:
     share_ax.plot([0, 1], [0, 1], color="grey", linewidth=0.8, linestyle=":")
     share_ax.set_ylim(-0.05, 1.05)
     share_ax.set_ylabel("running's share\nof the mean (eq. 2)")
-    share_ax.set_xlabel("weight on the running primitive (1 - weight on walking)")
     share_ax.grid(alpha=0.3)
+    fell = np.array([row.get("falls", 0) for row in sweep]) / result["episodes"]
+    fall_ax.plot(w, fell, marker="o", color="C3")
+    fall_ax.set_ylim(-0.05, 1.05)
+    fall_ax.set_ylabel("episodes\nended by a fall")
+    fall_ax.set_xlabel("weight on the running primitive (1 - weight on walking)")
+    fall_ax.grid(alpha=0.3)
     save_figure(fig, path)
 
 
@@ -327,34 +336,43 @@ def _run_name(directory) -> str:
     return path.parent.name if path.name in ("best", "last") else path.name
 
 
+def _duration(record: dict, period: float) -> str:
+    return f"{record['mean_length'] * period:.1f}"
+
+
+def _falls(record: dict, episodes: int) -> str:
+    return f"{record['falls']}/{episodes}" if "falls" in record else "-"  # records written before falls counted
+
+
 def write_summary(result: dict, path: Path, command: str) -> None:
-    t = result["targets"]
+    t, period, n = result["targets"], result["policy_period"], result["episodes"]
     lines = [f"# Composing walking and running into a jog ({result['env_id']})", "",
              f"Targets: walk {t['walk']:g}, jog {t['jog']:g}, run {t['run']:g} m/s. {result['episodes']} "
              f"deterministic episodes each, held-out seeds {result['seed']}..{result['seed'] + result['episodes'] - 1}.",
              "", "Made by:", "", "    " + command, "",
              "## Fixed weights (1 - w, w) over (walk, run)", "",
-             "| w (run) | speed (m/s) | episodes' std | within an episode | return | running's share of the "
-             "mean (eq. 2) |", "|---|---|---|---|---|---|"]
+             "| w (run) | speed (m/s) | episodes' std | within an episode | return | episode (s) | fell | "
+             "running's share of the mean (eq. 2) |", "|---|---|---|---|---|---|---|---|"]
     for row in result["speed_vs_weight"]:
         s = row["speed"]
         lines.append(f"| {row['w_run']:.3g} | {s['mean']:.2f} | {s['episode_std']:.2f} | "
-                     f"{s['within_episode_std']:.2f} | {row['mean_return']:.0f} | {row['mean_precision_share'][-1]:.2f} |")
+                     f"{s['within_episode_std']:.2f} | {row['mean_return']:.0f} | {_duration(row, period)} | "
+                     f"{_falls(row, n)} | {row['mean_precision_share'][-1]:.2f} |")
     walk_std, run_std = result["speed_vs_weight"][0]["mean_primitive_std"]
     lines += ["", f"The primitives' std (pre-tanh, mean over the dims and the steps of the walk at w = 0): "
               f"walking {walk_std:.3f}, running {run_std:.3f}."]
     lines += ["", "## Trained jog policies", "",
-              "| policy | speed (m/s) | episodes' std | within an episode | return (std) | mean run weight | "
-              "running's share of the mean |", "|---|---|---|---|---|---|---|"]
+              "| policy | speed (m/s) | episodes' std | within an episode | return (std) | episode (s) | fell | "
+              "mean run weight | running's share of the mean |", "|---|---|---|---|---|---|---|---|---|"]
     for name, m in result["meta"].items():
         s = m["speed"]
         lines.append(f"| meta-SAC {name} | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f}"
-                     f" | {m['mean_return']:.0f} ({m['std_return']:.0f}) | {m['mean_weights'][-1]:.2f} "
-                     f"(std {m['weights_std'][-1]:.2f}) | {m['mean_precision_share'][-1]:.2f} |")
+                     f" | {m['mean_return']:.0f} ({m['std_return']:.0f}) | {_duration(m, period)} | {_falls(m, n)} | "
+                     f"{m['mean_weights'][-1]:.2f} (std {m['weights_std'][-1]:.2f}) | {m['mean_precision_share'][-1]:.2f} |")
     if result.get("flat"):
         f, s = result["flat"], result["flat"]["speed"]
         lines.append(f"| flat SAC | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f} | "
-                     f"{f['mean_return']:.0f} ({f['std_return']:.0f}) | - | - |")
+                     f"{f['mean_return']:.0f} ({f['std_return']:.0f}) | {_duration(f, period)} | {_falls(f, n)} | - | - |")
     if "joint_velocity_overlap_with_flat_jog" in result:
         joints = result["joints"]
         lines += ["", "## Joint velocities: overlap with the flat jog's distribution (1 = the same)", "",
