@@ -199,7 +199,7 @@ def plot_speed_vs_weight(result: dict, path: Path) -> None:
     share_ax.set_ylim(-0.05, 1.05)
     share_ax.set_ylabel("running's share\nof the mean (eq. 2)")
     share_ax.grid(alpha=0.3)
-    fell = np.array([row.get("falls", 0) for row in sweep]) / result["episodes"]
+    fell = np.array([row["falls"] for row in sweep]) / result["episodes"]
     fall_ax.plot(w, fell, marker="o", color="C3")
     fall_ax.set_ylim(-0.05, 1.05)
     fall_ax.set_ylabel("episodes\nended by a fall")
@@ -341,7 +341,7 @@ def _duration(record: dict, period: float) -> str:
 
 
 def _falls(record: dict, episodes: int) -> str:
-    return f"{record['falls']}/{episodes}" if "falls" in record else "-"  # records written before falls counted
+    return f"{record['falls']}/{episodes}"
 
 
 def write_summary(result: dict, path: Path, command: str) -> None:
