@@ -16,9 +16,13 @@ the target and overshooting costs as much as lagging. Humanoid-v5's contact cost
 negligible next to the other terms. The episode terminates when the torso height leaves
 HEALTHY_Z_RANGE (Humanoid-v5's) and is truncated after MAX_EPISODE_STEPS (15 s).
 
-Targets: placeholders from the Gymnasium Humanoid literature (a walk about 1 m/s, a run
-about 3 m/s), jog between them; they will be set from what the trained walking and running
-primitives reach (issue 15, part 3).
+Targets. The run's, 3 m/s, is a ceiling it is paid up to, not a speed SAC is known to reach
+on a humanoid within 1e6 steps. SAC on Humanoid-v5's reward ends 1e6 steps at returns of about
+5000-6000 over 1000 steps, i.e. below about 1 m/s (5 of the 5-6 a step is the healthy reward),
+and below its target the walk's reward is the run's, so a walk at 1 m/s would learn what the
+run learns for most of the run's training. The walk's target, 0.5 m/s, is therefore below where
+the run is expected to be by then, so the two diverge early; the jog's is a placeholder between
+them, to be set from what the trained primitives reach (issue 15, part 3).
 """
 
 from __future__ import annotations
@@ -27,10 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# PLACEHOLDER targets (m/s): to be set from the speeds the trained primitives reach.
-WALK_TARGET_VELOCITY = 1.0
+# Targets (m/s; the module doc says why): the walk's and the run's are what the primitives
+# train at; the jog's is a placeholder, to be set between the speeds the trained ones reach.
+WALK_TARGET_VELOCITY = 0.5
 RUN_TARGET_VELOCITY = 3.0
-JOG_TARGET_VELOCITY = 2.0  # between walk and run: the paper's failure case composes those two
+JOG_TARGET_VELOCITY = 1.5  # between walk and run: the paper's failure case composes those two
 
 FORWARD_REWARD_WEIGHT = 1.25  # Humanoid-v5 forward_reward_weight
 HEALTHY_REWARD = 5.0  # Humanoid-v5 healthy_reward
