@@ -1,13 +1,14 @@
 """Steps per second of the humanoid envs (random actions, resets included). Single thread.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/humanoid_env_speed.py [--steps 2000]
-        [--time-step 0.005] [--envs walk,run,jog,jog-meta]
+        [--time-step 0.005] [--envs walk,run,jog,jog-meta,walk-45]
 
 Per env: env steps per CPU second (process time; the machine is shared, so wall time is
 printed too), the mean episode length (random actions fall in about 0.4 s), the cost of a
 reset, and the simulated-time factor. flat: uniform random actions in [-1, 1]^17; jog-meta:
 HumanoidJog-v0 in meta mode over the placeholder primitives, uniform random weights,
-sampled composed actions (what meta-SAC's warm-up runs). One env step = 15 ms simulated.
+sampled composed actions (what meta-SAC's warm-up runs); walk-45: the walk observing qpos and
+qvel only (Humanoid-v5's four optional blocks off). One env step = 15 ms simulated.
 `measure` serves cheetah_env_speed.py too.
 """
 
@@ -38,6 +39,9 @@ def speed_envs(family: str) -> dict[str, tuple[str, dict]]:
 
 
 ENVS = speed_envs("Humanoid")
+# the walk with Humanoid-v5's four optional observation blocks off (45 numbers instead of 348)
+ENVS["walk-45"] = ("hpc_drake/HumanoidWalk-v0", {f"include_{block}_in_observation": False
+                                                 for block in ("cinert", "cvel", "qfrc_actuator", "cfrc_ext")})
 
 
 def measure(env_id: str, kwargs: dict, steps: int, time_step: float, seed: int = 0,

@@ -22,7 +22,7 @@ from hpc_drake.composition import compose
 from hpc_drake.humanoid import tasks
 from hpc_drake.humanoid.mjcf import humanoid_xml_path
 from hpc_drake.humanoid.model import add_humanoid, initial_positions, joint_anchors_in_world, lowest_point
-from hpc_drake.humanoid.observation import OBSERVATION_DIM, drake_to_mujoco, mujoco_to_drake
+from hpc_drake.humanoid.observation import OBSERVATION_DIM, STATE_DIM, drake_to_mujoco, mujoco_to_drake
 from hpc_drake.humanoid.primitives import PlaceholderGaussian
 from hpc_drake.humanoid.registration import HUMANOID_ENV_IDS
 
@@ -155,7 +155,7 @@ def test_check_env_meta_jog(envs):
 def test_spaces_targets_and_observation_layout(envs):
     for env_id, task in HUMANOID_ENV_IDS.items():
         env = envs(env_id)
-        assert env.observation_space.shape == (OBSERVATION_DIM,) == (45,)
+        assert env.observation_space.shape == (OBSERVATION_DIM,) == (348,)  # Humanoid-v5's default
         assert env.action_space.shape == (17,) and env.action_space.high.max() == 1.0
         assert env.task_spec.target_velocity == tasks.TARGET_VELOCITIES[task]
     assert tasks.WALK_TARGET_VELOCITY < tasks.JOG_TARGET_VELOCITY < tasks.RUN_TARGET_VELOCITY
@@ -163,10 +163,84 @@ def test_spaces_targets_and_observation_layout(envs):
     obs, _ = env.reset(seed=4)
     state = env.humanoid.plant.GetPositionsAndVelocities(env._plant_context)
     qpos, qvel = drake_to_mujoco(state)
-    np.testing.assert_allclose(obs, np.concatenate([qpos[2:], qvel]))
+    np.testing.assert_allclose(obs[:STATE_DIM], np.concatenate([qpos[2:], qvel]))
     q, v = mujoco_to_drake(qpos, qvel)
     np.testing.assert_allclose(np.concatenate([q, v]), state, atol=1e-12)
     assert obs[0] == pytest.approx(1.4, abs=0.011)  # the file's height, Humanoid-v5's noise
+
+
+OFF = {f"include_{block}_in_observation": False for block in ("cinert", "cvel", "qfrc_actuator", "cfrc_ext")}
+
+
+def test_observation_flags_switch_humanoid_v5s_blocks(envs):
+    sizes = {"cinert": 130, "cvel": 78, "qfrc_actuator": 17, "cfrc_ext": 78}
+    assert envs(WALK, **OFF).observation_space.shape == (STATE_DIM,) == (45,)
+    for block, size in sizes.items():
+        env = envs(WALK, **{**OFF, f"include_{block}_in_observation": True})
+        assert env.observation_space.shape == (45 + size,)
+        assert env.observation_slices[block] == slice(45, 45 + size)
+        obs, _ = env.reset(seed=2)
+        assert obs.shape == (45 + size,)
+    env = envs(WALK)
+    assert [name for name in env.observation_slices][-4:] == list(sizes)  # Humanoid-v5's order
+    assert env.observation_slices["cfrc_ext"].stop == 348
+
+
+def test_cinert_and_cvel_are_mujocos_at_the_same_state(envs, mujoco):
+    """Humanoid-v5's cinert and cvel after mj_forward at a random state, against this env's at
+    that state: the same bodies, inertias, centre of mass and velocities."""
+    mj_env = gym.make("Humanoid-v5").unwrapped
+    env = envs(WALK)
+    env.reset(seed=0)
+    mj_env.reset(seed=0)
+    rng = np.random.default_rng(3)
+    qpos = mj_env.init_qpos + rng.uniform(-0.3, 0.3, 24)
+    qpos[3:7] /= np.linalg.norm(qpos[3:7])
+    qvel = rng.normal(0.0, 1.0, 23)
+    mj_env.set_state(qpos, qvel)  # runs mj_forward
+    q, v = mujoco_to_drake(qpos, qvel)
+    env.humanoid.plant.SetPositions(env._plant_context, q)
+    env.humanoid.plant.SetVelocities(env._plant_context, v)
+    obs, s = env._observation(), env.observation_slices
+    np.testing.assert_allclose(obs[s["cinert"]], mj_env.data.cinert[1:].ravel(), atol=1e-10)
+    np.testing.assert_allclose(obs[s["cvel"]], mj_env.data.cvel[1:].ravel(), atol=1e-10)
+
+
+def test_actuator_torques_in_joint_order_and_zero_forces_at_reset(envs, mujoco):
+    env = envs(WALK)
+    obs, _ = env.reset(seed=1)
+    s = env.observation_slices
+    assert not obs[s["qfrc_actuator"]].any() and not obs[s["cfrc_ext"]].any()  # MuJoCo's after a reset
+    action = np.linspace(-1.0, 1.0, 17)
+    obs, *_ = env.step(action)
+    mj_env = gym.make("Humanoid-v5").unwrapped
+    mj_env.reset(seed=1)
+    mj_env.data.ctrl[:] = 0.4 * action
+    mujoco.mj_forward(mj_env.model, mj_env.data)
+    # gear x 0.4 x action per motor, in the file's joint order (abdomen_z before abdomen_y;
+    # the motors list abdomen_y first)
+    np.testing.assert_allclose(obs[s["qfrc_actuator"]], mj_env.data.qfrc_actuator[6:], atol=1e-12)
+    torques = obs[s["qfrc_actuator"]]
+    assert (torques[0], torques[1]) == pytest.approx((100 * 0.4 * action[1], 100 * 0.4 * action[0]))  # gear 100
+
+
+def test_contact_wrenches_hold_the_resting_body_up(envs):
+    """Fallen and at rest on the floor (6 s of zero torque), the contact wrenches on the 13
+    bodies balance gravity: their forces sum to (0, 0, m g) and their torques about the centre
+    of mass to zero; cinert's m d sum to zero (d is taken from the centre of mass)."""
+    env = envs(WALK)
+    env.reset(seed=0)
+    for _ in range(400):
+        obs, *_ = env.step(np.zeros(17))
+    s = env.observation_slices
+    wrenches = obs[s["cfrc_ext"]].reshape(13, 6)
+    weight = env.humanoid.mjcf.total_mass * 9.81
+    np.testing.assert_allclose(wrenches[:, 3:].sum(axis=0), [0.0, 0.0, weight], atol=1e-3 * weight)
+    np.testing.assert_allclose(wrenches[:, :3].sum(axis=0), 0.0, atol=0.01)
+    assert np.count_nonzero(np.abs(wrenches).sum(axis=1)) >= 2  # resting on more than one body
+    cinert = obs[s["cinert"]].reshape(13, 10)
+    assert cinert[:, 9].sum() == pytest.approx(env.humanoid.mjcf.total_mass)
+    np.testing.assert_allclose(cinert[:, 6:9].sum(axis=0), 0.0, atol=1e-12)
 
 
 def test_reward_terms_by_hand():
@@ -243,6 +317,8 @@ def test_errors_name_the_problem():
         gym.make(WALK, time_step=0.004)
     with pytest.raises(CheckpointError, match="placeholder"):
         gym.make(JOG, mode="meta")  # no trained primitives shipped yet
+    with pytest.raises(ValueError, match="include_cvel_in_observation must be True or False"):
+        gym.make(WALK, include_cvel_in_observation="no")
 
 
 @pytest.mark.parametrize("bad", [0, -5, 2.0, True])

@@ -3,7 +3,7 @@
     mjcf.py          what the file says (read at run time from the installed gymnasium)
     model.py         the Drake plant: Drake's MJCF parser plus what it leaves out (add_humanoid)
     tasks.py         targets, reward, termination: the one home of the task constants
-    observation.py   the 45-D observation (Humanoid-v5's layout, MuJoCo's conventions)
+    observation.py   Humanoid-v5's observation (348-D, its flags; MuJoCo's conventions)
     primitives.py    the walking and running primitives' sources (checkpoints, placeholders)
     controller.py    the jog controller: the arm's PrimitiveSystem, GaussianComposer, ActionSquash
     env_base.py      LocomotionEnv: the kwargs, Diagram, reset and step both envs share

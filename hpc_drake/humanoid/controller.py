@@ -39,10 +39,11 @@ def _identity(weights):
 
 
 def build_humanoid_controller(task: str, primitives: dict[str, object], composition: str = "hpc",
-                              deterministic: bool = True, seed: int = 0) -> Diagram:
+                              deterministic: bool = True, seed: int = 0, obs_dim: int = OBSERVATION_DIM) -> Diagram:
     """The controller Diagram of a compound humanoid task over `primitives` (child -> policy,
-    in the task's order; see hpc_drake.humanoid.primitives for where they come from)."""
-    return build_composed_controller(task, primitives, OBSERVATION_DIM, 17, POLICY_PERIOD, composition,
+    in the task's order; see hpc_drake.humanoid.primitives for where they come from), which
+    observe `obs_dim` numbers (Humanoid-v5's default observation; humanoid.observation)."""
+    return build_composed_controller(task, primitives, obs_dim, 17, POLICY_PERIOD, composition,
                                      deterministic, seed)
 
 

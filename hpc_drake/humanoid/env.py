@@ -2,7 +2,8 @@
 
     flat:  action in [-1, 1]^17 --------------------------------------------> action_to_torque -> plant
     meta:  weights (2) -> jog controller (walk + run primitives, composer, squash) -^
-    plant state -> humanoid_observation -> observation (45, Humanoid-v5's layout)
+    plant state, body poses and velocities, contact results, net actuation
+        -> humanoid_observation -> observation (348, Humanoid-v5's; 45 with its four blocks off)
 
 One env step = 15 ms (Humanoid-v5's 3 ms x frame_skip 5) = 3 plant steps of 5 ms
 (hpc_drake.humanoid.model.DEFAULT_TIME_STEP). The action is the fraction of each motor's
@@ -10,6 +11,11 @@ ctrlrange (Humanoid-v5's action / 0.4), in the file's motor order; torque = gear
 Reward, termination and constants: hpc_drake.humanoid.tasks. `info` carries x_velocity (the
 centre of mass's, the reward's), x_position, target_velocity and the reward terms; in meta
 mode also weights (normalised), action (the squashed action applied), action_mean, action_std.
+
+The observation (hpc_drake.humanoid.observation) is Humanoid-v5's, with its four flags:
+include_cinert_in_observation, include_cvel_in_observation, include_qfrc_actuator_in_observation
+and include_cfrc_ext_in_observation (bools, default True as in Humanoid-v5; all False: qpos
+without x, y and qvel, 45 numbers). Primitives composed in meta mode must observe the same.
 
 Reset (Humanoid-v5's): the file's initial pose with the joints clamped into their limits
 (hpc_drake.humanoid.model.initial_positions), plus uniform noise of half-width 0.01 on every
@@ -26,8 +32,8 @@ import numpy as np
 from hpc_drake.humanoid import tasks
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as humanoid.env.MODES)
 from hpc_drake.humanoid.model import DEFAULT_TIME_STEP, add_humanoid, initial_positions
-from hpc_drake.humanoid.observation import (OBSERVATION_DIM, HumanoidObservation, drake_to_mujoco, mujoco_to_drake,
-                                            observation_slices)
+from hpc_drake.humanoid.observation import (INCLUDE_FLAGS, OPTIONAL_BLOCKS, HumanoidObservation, drake_to_mujoco,
+                                            mujoco_to_drake, observation_layout, observation_slices)
 from hpc_drake.humanoid.primitives import PLACEHOLDER_SEEDS
 
 
@@ -35,14 +41,25 @@ class HumanoidEnv(LocomotionEnv):
     metadata = {"render_modes": [], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
     _tasks = tasks
     _default_time_step = DEFAULT_TIME_STEP
-    _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
     _render_error = "the humanoid envs do not render yet"
+
+    def __init__(self, task: str, include_cinert_in_observation: bool = True, include_cvel_in_observation: bool = True,
+                 include_qfrc_actuator_in_observation: bool = True, include_cfrc_ext_in_observation: bool = True,
+                 **kwargs):
+        flags = (include_cinert_in_observation, include_cvel_in_observation, include_qfrc_actuator_in_observation,
+                 include_cfrc_ext_in_observation)
+        for name, value in zip(INCLUDE_FLAGS, flags):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {value!r}")
+        self.observation_blocks = tuple(block for (block, _), on in zip(OPTIONAL_BLOCKS, flags) if on)
+        self._observation_dim = sum(size for _, size in observation_layout(self.observation_blocks))
+        super().__init__(task, **kwargs)
 
     @property
     def observation_slices(self) -> dict[str, slice]:
         """Where each of Humanoid-v5's observation blocks lies (humanoid.observation)."""
-        return observation_slices()
+        return observation_slices(self.observation_blocks)
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):
@@ -50,7 +67,10 @@ class HumanoidEnv(LocomotionEnv):
         return self.humanoid
 
     def _observation_system(self):
-        return HumanoidObservation()
+        return HumanoidObservation(self.humanoid, self.observation_blocks)
+
+    def _connect_observation(self, builder, observation) -> None:
+        observation.connect(builder, self.humanoid)
 
     def _init_default_state(self) -> None:
         plant = self.humanoid.plant

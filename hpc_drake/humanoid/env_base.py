@@ -16,7 +16,8 @@ A subclass sets `_tasks` (its task module: POLICY_PERIOD, MAX_EPISODE_STEPS, JOG
 `_default_time_step` (its model's plant step), `_observation_dim`, `_placeholder_seeds` (humanoid.primitives.resolve_primitive's) and
 `_render_error`, and gives the model (`_add_model`), its observation system, its reset state
 and limits (`_init_default_state`, `_draw_reset_state`), its x position and its step reward
-(`_step_reward`).
+(`_step_reward`); one whose observation needs more than the plant state wires it in
+`_connect_observation`.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ class LocomotionEnv(gym.Env):
         self._model = model = self._add_model(builder, time_step, contact_approximation)
         self.task_spec = self._tasks.task_spec(task, model.actuator_names, target_velocity)
         observation = builder.AddSystem(self._observation_system())
-        builder.Connect(model.plant.get_state_output_port(model.model), observation.get_input_port())
+        self._connect_observation(builder, observation)
         builder.ExportOutput(observation.get_output_port(), "observation")
         self.controller = None
         if mode == "meta":
@@ -173,6 +174,10 @@ class LocomotionEnv(gym.Env):
     def _observation_system(self):
         """The system plant state -> observation (named; the env connects it)."""
         raise NotImplementedError
+
+    def _connect_observation(self, builder, observation) -> None:
+        """Wire the observation system's inputs: by default its one input, the plant state."""
+        builder.Connect(self._model.plant.get_state_output_port(self._model.model), observation.get_input_port())
 
     def _init_default_state(self) -> None:
         """Set what reset starts from in self.context (stored next) and the position limits."""

@@ -1,6 +1,6 @@
 """The walking and running primitives the jog meta-policy composes, from their sources.
 
-A primitive is a Gaussian policy obs (45) -> (mean, std) over the 17-D pre-tanh action, as
+A primitive is a Gaussian policy obs (348, or what its env's observation flags leave) -> (mean, std) over the 17-D pre-tanh action, as
 the arm's primitives are. Sources (`primitives=` of HumanoidJog-v0 in meta mode, for all of
 them or per primitive in a dict {"humanoid_walk": ..., "humanoid_run": ...}):
 - None: the shipped checkpoint training/checkpoints/<primitive>/ (trained on HumanoidWalk-v0 /
