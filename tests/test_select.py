@@ -52,10 +52,13 @@ def test_a_task_without_success_is_chosen_on_return_and_reports_speed(tmp_path, 
 
     def fake(directory, episodes, seed):
         key = "/".join(str(directory).split("/")[-2:])
-        return _result(seed, None, returns[key], speed=returns[key] / 800)
+        return {**_result(seed, None, returns[key], speed=returns[key] / 800),
+                "outcomes": {"time limit": 1} if key == "seed_1/best" else {"ended": 1}}
 
     monkeypatch.setattr(select, "evaluate_checkpoint", fake)
     report = select.select("cheetah_jog", runs, 1, 1)
+    # how the held-out episodes ended (a fall ends the episode: "ended") is kept per seed
+    assert [r["held_out"]["outcomes"] for r in report["runs"]] == [{"ended": 1}, {"time limit": 1}]
     assert report["shipped"].endswith("seed_1/best")
     assert "held_out_success" not in report
     assert report["held_out_return"]["per_seed"] == [2000.0, 2100.0]

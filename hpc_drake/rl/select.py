@@ -45,6 +45,8 @@ def _score(result: dict) -> tuple[float, float]:
 
 def _summary(result: dict) -> dict:
     summary = {k: result[k] for k in ("episodes", "seed", "success_rate", "mean_return", "mean_length")}
+    if "outcomes" in result:  # how the episodes ended (rl.evaluate.episode_outcome): a fall is "ended"
+        summary["outcomes"] = result["outcomes"]
     if "speed" in result:  # a locomotion task: its forward speed (rl.evaluate.speed_summary)
         summary["speed"] = {k: result["speed"][k] for k in ("mean", "episode_std", "within_episode_std")}
     return summary
