@@ -44,9 +44,10 @@ class HumanoidEnv(LocomotionEnv):
     _placeholder_seeds = PLACEHOLDER_SEEDS
     _render_error = "the humanoid envs do not render yet"
 
-    def __init__(self, task: str, include_cinert_in_observation: bool = True, include_cvel_in_observation: bool = True,
-                 include_qfrc_actuator_in_observation: bool = True, include_cfrc_ext_in_observation: bool = True,
-                 **kwargs):
+    def __init__(self, task: str, *args, include_cinert_in_observation: bool = True,
+                 include_cvel_in_observation: bool = True, include_qfrc_actuator_in_observation: bool = True,
+                 include_cfrc_ext_in_observation: bool = True, **kwargs):
+        # args, kwargs: LocomotionEnv's (mode, primitives, ...); the flags are keywords only
         flags = (include_cinert_in_observation, include_cvel_in_observation, include_qfrc_actuator_in_observation,
                  include_cfrc_ext_in_observation)
         for name, value in zip(INCLUDE_FLAGS, flags):
@@ -54,7 +55,7 @@ class HumanoidEnv(LocomotionEnv):
                 raise ValueError(f"{name} must be True or False, got {value!r}")
         self.observation_blocks = tuple(block for (block, _), on in zip(OPTIONAL_BLOCKS, flags) if on)
         self._observation_dim = sum(size for _, size in observation_layout(self.observation_blocks))
-        super().__init__(task, **kwargs)
+        super().__init__(task, *args, **kwargs)
 
     @property
     def observation_slices(self) -> dict[str, slice]:
