@@ -22,7 +22,8 @@ from hpc_drake.composition import compose
 from hpc_drake.humanoid import tasks
 from hpc_drake.humanoid.mjcf import humanoid_xml_path
 from hpc_drake.humanoid.model import add_humanoid, initial_positions, joint_anchors_in_world, lowest_point
-from hpc_drake.humanoid.observation import OBSERVATION_DIM, STATE_DIM, drake_to_mujoco, mujoco_to_drake
+from hpc_drake.humanoid.observation import (OBSERVATION_DIM, STATE_DIM, drake_to_mujoco, mujoco_to_drake,
+                                            observation_slices)
 from hpc_drake.humanoid.primitives import PlaceholderGaussian
 from hpc_drake.humanoid.registration import HUMANOID_ENV_IDS
 
@@ -319,6 +320,8 @@ def test_errors_name_the_problem():
         gym.make(JOG, mode="meta")  # no trained primitives shipped yet
     with pytest.raises(ValueError, match="include_cvel_in_observation must be True or False"):
         gym.make(WALK, include_cvel_in_observation="no")
+    with pytest.raises(ValueError, match=r"unknown observation blocks \['qacc'\]"):
+        observation_slices(("cinert", "qacc"))
 
 
 @pytest.mark.parametrize("bad", [0, -5, 2.0, True])

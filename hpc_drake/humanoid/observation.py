@@ -41,27 +41,27 @@ STATE_LAYOUT = (("z", 1), ("orientation", 4), ("joint_positions", NUM_JOINTS),
 # Humanoid-v5's optional blocks, in its order: include_<name>_in_observation switches each
 OPTIONAL_BLOCKS = (("cinert", NUM_BODIES * 10), ("cvel", NUM_BODIES * 6), ("qfrc_actuator", NUM_JOINTS),
                    ("cfrc_ext", NUM_BODIES * 6))
-INCLUDE_FLAGS = tuple(f"include_{name}_in_observation" for name, _ in OPTIONAL_BLOCKS)
+ALL_BLOCKS = tuple(name for name, _ in OPTIONAL_BLOCKS)
+INCLUDE_FLAGS = tuple(f"include_{name}_in_observation" for name in ALL_BLOCKS)
 STATE_DIM = sum(size for _, size in STATE_LAYOUT)  # 45: every block off
 OBSERVATION_DIM = STATE_DIM + sum(size for _, size in OPTIONAL_BLOCKS)  # 348: Humanoid-v5's default
 
 
 def check_included(included) -> tuple[str, ...]:
     """The optional blocks switched on, in Humanoid-v5's order; ValueError on an unknown name."""
-    names = [name for name, _ in OPTIONAL_BLOCKS]
-    unknown = set(included) - set(names)
+    unknown = set(included) - set(ALL_BLOCKS)
     if unknown:
-        raise ValueError(f"unknown observation blocks {sorted(unknown)}; the optional ones are {names}")
-    return tuple(name for name in names if name in included)
+        raise ValueError(f"unknown observation blocks {sorted(unknown)}; the optional ones are {list(ALL_BLOCKS)}")
+    return tuple(name for name in ALL_BLOCKS if name in included)
 
 
-def observation_layout(included=tuple(name for name, _ in OPTIONAL_BLOCKS)) -> tuple[tuple[str, int], ...]:
+def observation_layout(included=ALL_BLOCKS) -> tuple[tuple[str, int], ...]:
     """(block, size) in order, with the optional blocks `included` (default: all, Humanoid-v5's)."""
     included = check_included(included)
     return STATE_LAYOUT + tuple((name, size) for name, size in OPTIONAL_BLOCKS if name in included)
 
 
-def observation_slices(included=tuple(name for name, _ in OPTIONAL_BLOCKS)) -> dict[str, slice]:
+def observation_slices(included=ALL_BLOCKS) -> dict[str, slice]:
     slices, start = {}, 0
     for name, size in observation_layout(included):
         slices[name] = slice(start, start + size)
@@ -124,7 +124,7 @@ class HumanoidObservation(LeafSystem):
     output `observation` (module doc). `humanoid` (hpc_drake.humanoid.model.Humanoid) gives the
     bodies, their inertias and the motors' joints; `connect` wires the inputs to its plant."""
 
-    def __init__(self, humanoid, included=tuple(name for name, _ in OPTIONAL_BLOCKS)):
+    def __init__(self, humanoid, included=ALL_BLOCKS):
         super().__init__()
         self.included = check_included(included)
         plant = humanoid.plant
