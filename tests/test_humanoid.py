@@ -338,3 +338,19 @@ def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):
     module, meta = train_meta_sac_smoke(tmp_path, JOG, kwargs, 200, "humanoid_jog_smoke")
     assert meta["task"] == "humanoid_jog" and meta["action_names"] == ["humanoid_walk", "humanoid_run"]
     assert module.obs_dim == OBSERVATION_DIM
+
+
+def test_the_jog_env_diagram_shows_the_observation_wiring():
+    """`hpc-drake diagram humanoid_jog_env`: the plant's body poses, velocities, contact results
+    and net actuation feed the observation; the jog controller drives the torque gain."""
+    from hpc_drake import diagrams
+
+    diagrams._load_plugins()
+    assert diagrams.MAX_DEPTHS["humanoid_jog_env"] == 1 and "humanoid_jog_controller" in diagrams.DIAGRAMS
+    diagram = diagrams.DIAGRAMS["humanoid_jog_env"]()
+    observation = diagram.GetSubsystemByName("humanoid_observation")
+    inputs = [observation.get_input_port(i).get_name() for i in range(observation.num_input_ports())]
+    assert inputs == ["plant_state", "body_poses", "body_spatial_velocities", "contact_results", "net_actuation"]
+    dot = diagrams.stable_dot(diagram.GetGraphvizString(max_depth=1))
+    assert "humanoid_jog_controller" in dot and "action_to_torque" in dot
+
