@@ -24,6 +24,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
+from hpc_drake.humanoid.observation import INCLUDE_FLAGS  # noqa: E402
 from hpc_drake.humanoid.tasks import POLICY_PERIOD  # noqa: E402
 
 
@@ -40,8 +41,7 @@ def speed_envs(family: str) -> dict[str, tuple[str, dict]]:
 
 ENVS = speed_envs("Humanoid")
 # the walk with Humanoid-v5's four optional observation blocks off (45 numbers instead of 348)
-ENVS["walk-45"] = ("hpc_drake/HumanoidWalk-v0", {f"include_{block}_in_observation": False
-                                                 for block in ("cinert", "cvel", "qfrc_actuator", "cfrc_ext")})
+ENVS["walk-45"] = ("hpc_drake/HumanoidWalk-v0", {flag: False for flag in INCLUDE_FLAGS})
 
 
 def measure(env_id: str, kwargs: dict, steps: int, time_step: float, seed: int = 0,

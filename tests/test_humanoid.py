@@ -22,8 +22,8 @@ from hpc_drake.composition import compose
 from hpc_drake.humanoid import tasks
 from hpc_drake.humanoid.mjcf import humanoid_xml_path
 from hpc_drake.humanoid.model import add_humanoid, initial_positions, joint_anchors_in_world, lowest_point
-from hpc_drake.humanoid.observation import (OBSERVATION_DIM, STATE_DIM, drake_to_mujoco, mujoco_to_drake,
-                                            observation_slices)
+from hpc_drake.humanoid.observation import (INCLUDE_FLAGS, OBSERVATION_DIM, STATE_DIM, drake_to_mujoco,
+                                            mujoco_to_drake, observation_slices)
 from hpc_drake.humanoid.primitives import PlaceholderGaussian
 from hpc_drake.humanoid.registration import HUMANOID_ENV_IDS
 
@@ -170,7 +170,7 @@ def test_spaces_targets_and_observation_layout(envs):
     assert obs[0] == pytest.approx(1.4, abs=0.011)  # the file's height, Humanoid-v5's noise
 
 
-OFF = {f"include_{block}_in_observation": False for block in ("cinert", "cvel", "qfrc_actuator", "cfrc_ext")}
+OFF = {flag: False for flag in INCLUDE_FLAGS}
 
 
 def test_observation_flags_switch_humanoid_v5s_blocks(envs):

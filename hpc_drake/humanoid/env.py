@@ -32,8 +32,8 @@ import numpy as np
 from hpc_drake.humanoid import tasks
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as humanoid.env.MODES)
 from hpc_drake.humanoid.model import DEFAULT_TIME_STEP, add_humanoid, initial_positions
-from hpc_drake.humanoid.observation import (INCLUDE_FLAGS, OPTIONAL_BLOCKS, HumanoidObservation, drake_to_mujoco,
-                                            mujoco_to_drake, observation_layout, observation_slices)
+from hpc_drake.humanoid.observation import (ALL_BLOCKS, INCLUDE_FLAGS, HumanoidObservation, drake_to_mujoco,
+                                            mujoco_to_drake, observation_size, observation_slices)
 from hpc_drake.humanoid.primitives import PLACEHOLDER_SEEDS
 
 
@@ -53,8 +53,8 @@ class HumanoidEnv(LocomotionEnv):
         for name, value in zip(INCLUDE_FLAGS, flags):
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {value!r}")
-        self.observation_blocks = tuple(block for (block, _), on in zip(OPTIONAL_BLOCKS, flags) if on)
-        self._observation_dim = sum(size for _, size in observation_layout(self.observation_blocks))
+        self.observation_blocks = tuple(block for block, on in zip(ALL_BLOCKS, flags) if on)
+        self._observation_dim = observation_size(self.observation_blocks)
         super().__init__(task, *args, **kwargs)
 
     @property

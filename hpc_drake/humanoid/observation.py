@@ -61,6 +61,11 @@ def observation_layout(included=ALL_BLOCKS) -> tuple[tuple[str, int], ...]:
     return STATE_LAYOUT + tuple((name, size) for name, size in OPTIONAL_BLOCKS if name in included)
 
 
+def observation_size(included=ALL_BLOCKS) -> int:
+    """How many numbers the observation has with the optional blocks `included`."""
+    return sum(size for _, size in observation_layout(included))
+
+
 def observation_slices(included=ALL_BLOCKS) -> dict[str, slice]:
     slices, start = {}, 0
     for name, size in observation_layout(included):
@@ -155,12 +160,8 @@ class HumanoidObservation(LeafSystem):
         hinges = [j.name for j in humanoid.mjcf.joints if j.type == "hinge"]
         self._motor_of_dof = np.array([[m.joint for m in humanoid.mjcf.motors].index(name) for name in hinges])
         tickets = {self.input_port_ticket(p.get_index()) for p in (self._state, *self._ports.values())}
-        self.DeclareVectorOutputPort("observation", self.size, self._calc, tickets)
+        self.DeclareVectorOutputPort("observation", observation_size(self.included), self._calc, tickets)
         self.set_name("humanoid_observation")
-
-    @property
-    def size(self) -> int:
-        return sum(size for _, size in observation_layout(self.included))
 
     def connect(self, builder, humanoid) -> None:
         """Wire every input to `humanoid`'s plant (in `builder`)."""
@@ -173,7 +174,7 @@ class HumanoidObservation(LeafSystem):
 
     def _calc(self, context: Context, output: BasicVector) -> None:
         parts = [observation_from_state(self._state.Eval(context))]
-        if set(self.included) & {"cinert", "cvel", "cfrc_ext"}:
+        if "body_poses" in self._ports:  # cinert, cvel and cfrc_ext need the centre of mass P
             poses = self._ports["body_poses"].Eval(context)
             X = [poses[i] for i in self._indices]
             R = np.array([x.rotation().matrix() for x in X])
