@@ -15,8 +15,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
-from locomotion_checks import (check_ablation_rule, check_env_unbounded, check_samples_reproducibly,
-                               train_meta_sac_smoke)
+from locomotion_checks import (check_ablation_rule, check_configs_fit, check_env_unbounded,
+                               check_samples_reproducibly, train_meta_sac_smoke)
 from hpc_drake.checkpoints import CheckpointError
 from hpc_drake.composition import compose
 from hpc_drake.humanoid import tasks
@@ -330,6 +330,12 @@ def test_bad_episode_length_gives_a_one_line_error(bad):
     with pytest.raises(ValueError, match="max_episode_steps must be a positive integer") as error:
         HumanoidEnv(tasks.WALK, max_episode_steps=bad)
     assert "\n" not in str(error.value)
+
+
+def test_shipped_configs_fit_their_envs():
+    expected = {"humanoid_walk": ("HumanoidWalk-v0", "sac"), "humanoid_run": ("HumanoidRun-v0", "sac"),
+                "humanoid_jog": ("HumanoidJog-v0", "meta_sac"), "humanoid_jog_flat": ("HumanoidJog-v0", "sac")}
+    check_configs_fit(expected)
 
 
 def test_meta_sac_trains_over_the_placeholder_primitives(tmp_path):

@@ -253,7 +253,8 @@ def plot_joint_velocities(samples: dict[str, np.ndarray], names: list[str], over
     plt = _pyplot()
     cols = 3
     rows = int(np.ceil(len(names) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
+    # constrained: tight_layout leaves the suptitle too little room over six rows (the humanoid's 17 joints)
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False, layout="constrained")
     styles = {"walk": "C0", "run": "C3"}
     for j, (ax, joint) in enumerate(zip(axes.flat, names)):
         edges = joint_edges(samples, j)

@@ -98,10 +98,12 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
 
 
 def save_figure(fig, png_path: Path) -> None:
-    """Lay out, write to a temporary sibling, rename over png_path, close the figure."""
+    """Lay out (tight, unless the figure has a layout engine of its own), write to a temporary
+    sibling, rename over png_path, close the figure."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     png_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = png_path.with_name(png_path.name + ".tmp.png")
     fig.savefig(tmp, dpi=100)
