@@ -13,11 +13,12 @@ from hpc_drake.composition import compose
 
 
 def check_env_unbounded(env) -> None:
-    """Gymnasium's env checker, without its warning about the unbounded observation space
-    (unbounded as Humanoid-v5's and HalfCheetah-v5's)."""
+    """Gymnasium's env checker (its render check too, for an env made with a render_mode),
+    without its warning about the unbounded observation space (unbounded as Humanoid-v5's and
+    HalfCheetah-v5's)."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*infinity.*")
-        check_env(env, skip_render_check=True)
+        check_env(env)
 
 
 def check_ablation_rule(env, placeholders, rule: str) -> None:
@@ -83,3 +84,46 @@ def check_configs_fit(expected: dict[str, tuple[str, str]]) -> None:
         assert config.env.id == f"hpc_drake/{env_id}" and config.algo_name == algo
         check_env_kwargs(config.env.id, config.env.kwargs, name)
         check_algo_fits_env(config)
+
+
+def _orange_pixels(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, columns) of the orange of the files' bodies (humanoid.xml's 0.7 0.5 0.3 and the
+    walker's and the half-cheetah's torsos): not the sky, the green floor or its grey marks."""
+    r, g, b = (image[..., i].astype(int) for i in range(3))
+    return np.nonzero((r > g + 20) & (g > b + 20))
+
+
+def check_render_follows_the_model(env_id: str, move_forward) -> None:
+    """render_mode='rgb_array': a 480 x 480 image of the scene whose body sits at the image's
+    centre column, and stays there, pixel for pixel, when the model is moved 5.3 m forward
+    (`move_forward(env, dx)`: the camera follows it) while the floor's marks under it move;
+    an env that renders steps exactly as one that does not, and one made without render_mode
+    renders None."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, render_mode="rgb_array").unwrapped
+    check_env_unbounded(env)
+    plain = gym.make(env_id).unwrapped
+    assert plain.render() is None
+    env.reset(seed=3)
+    image = env.render()
+    assert image.shape == (480, 480, 3) and image.dtype == np.uint8
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 100  # sky, floor, marks, shaded bodies
+    rows, cols = _orange_pixels(image)
+    assert len(rows) > 300, f"{env_id}: the body is not in the image"
+    assert abs(np.median(cols) - 240) < 30, np.median(cols)
+    move_forward(env, 5.3)
+    moved = env.render()
+    moved_rows, moved_cols = _orange_pixels(moved)
+    assert abs(len(moved_rows) - len(rows)) <= 0.01 * len(rows)
+    assert abs(np.median(moved_cols) - np.median(cols)) <= 1
+    assert np.count_nonzero(np.any(moved[400:] != image[400:], axis=-1)) > 500  # the marks moved by 0.3 m
+
+    env.reset(seed=3)
+    plain.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        action = rng.uniform(-1.0, 1.0, env.action_space.shape)
+        np.testing.assert_array_equal(env.step(action)[0], plain.step(action)[0])
+    env.close()
+    plain.close()

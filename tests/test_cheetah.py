@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
 from locomotion_checks import (check_ablation_rule, check_configs_fit, check_env_unbounded,
-                               check_samples_reproducibly, train_meta_sac_smoke)
+                               check_render_follows_the_model, check_samples_reproducibly, train_meta_sac_smoke)
 from hpc_drake.cheetah import tasks
 from hpc_drake.cheetah.env import OBSERVATION_DIM, PLACEHOLDER_SEEDS, CheetahEnv
 from hpc_drake.cheetah.model import JOINT_NAMES, XML_NAME, add_half_cheetah
@@ -275,13 +275,21 @@ def test_meta_mode_samples_reproducibly(envs):
     (WALK, {"primitives": "placeholder"}, "for mode='meta'"),
     (JOG, {"mode": "meta", "primitives": "placeholder", "composition": "sum"}, "composition must be one of"),
     (RUN, {"contact_approximation": "tamsi"}, "contact_approximation must be one of"),
-    (RUN, {"render_mode": "rgb_array"}, "do not render"),
+    (RUN, {"render_mode": "rgb"}, "render_mode must be one of"),
     (JOG, {"mode": "meta", "primitives": {"cheetah_trot": "placeholder"}}, "unknown children"),
 ])
 def test_bad_kwargs_give_one_line_errors(env_id, kwargs, match):
     with pytest.raises(ValueError, match=match) as error:
         gym.make(env_id, **kwargs)
     assert "\n" not in str(error.value)
+
+
+def test_render_follows_the_half_cheetah():
+    def move_forward(env, dx):
+        qpos, qvel = env.cheetah.mujoco_state(env._plant_context)
+        env.cheetah.set_mujoco_state(env._plant_context, qpos + np.eye(len(qpos))[0] * dx, qvel)  # rootx
+
+    check_render_follows_the_model(WALK, move_forward)
 
 
 def test_bad_episode_length_gives_a_one_line_error():

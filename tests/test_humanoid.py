@@ -11,12 +11,13 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
 from locomotion_checks import (check_ablation_rule, check_configs_fit, check_env_unbounded,
-                               check_samples_reproducibly, train_meta_sac_smoke)
+                               check_render_follows_the_model, check_samples_reproducibly, train_meta_sac_smoke)
 from hpc_drake.checkpoints import CheckpointError
 from hpc_drake.composition import compose
 from hpc_drake.humanoid import tasks
@@ -330,6 +331,15 @@ def test_bad_episode_length_gives_a_one_line_error(bad):
     with pytest.raises(ValueError, match="max_episode_steps must be a positive integer") as error:
         HumanoidEnv(tasks.WALK, max_episode_steps=bad)
     assert "\n" not in str(error.value)
+
+
+def test_render_follows_the_humanoid():
+    def move_forward(env, dx):
+        plant, torso = env.humanoid.plant, env.humanoid.torso  # the floating base
+        pose = plant.GetFreeBodyPose(env._plant_context, torso)
+        plant.SetFreeBodyPose(env._plant_context, torso, RigidTransform(pose.rotation(), pose.translation() + [dx, 0, 0]))
+
+    check_render_follows_the_model(WALK, move_forward)
 
 
 def test_shipped_configs_fit_their_envs():

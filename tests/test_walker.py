@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 import hpc_drake  # noqa: F401  (registers the envs)
 from locomotion_checks import (check_ablation_rule, check_configs_fit, check_env_unbounded,
-                               check_samples_reproducibly, train_meta_sac_smoke)
+                               check_render_follows_the_model, check_samples_reproducibly, train_meta_sac_smoke)
 from hpc_drake.humanoid.model import joint_anchors_in_world
 from hpc_drake.humanoid.primitives import PlaceholderGaussian
 from hpc_drake.walker import tasks
@@ -227,7 +227,7 @@ def test_meta_mode_samples_reproducibly(envs):
     (WALK, {"mode": "meta", "primitives": "placeholder"}, "compound task"),
     (WALK, {"time_step": 0.003}, "divide"),
     (WALK, {"target_velocity": 0.0}, "positive speed"),
-    (RUN, {"render_mode": "rgb_array"}, "the walker envs do not render"),
+    (RUN, {"render_mode": "rgb"}, "render_mode must be one of"),
     (JOG, {"mode": "meta", "primitives": {"walker_hop": "placeholder"}}, "unknown children"),
 ])
 def test_bad_kwargs_give_one_line_errors(env_id, kwargs, match):
@@ -273,3 +273,11 @@ def test_a_held_zero_action_falls_as_in_mujoco(envs, mujoco):
             z.append(env.step(np.zeros(6))[0][0])
             mj_z.append(mj_env.step(np.zeros(6))[0][0])
         assert np.max(np.abs(np.array(z) - mj_z)) < 0.01
+
+
+def test_render_follows_the_walker():
+    def move_forward(env, dx):
+        qpos, qvel = env.walker.mujoco_state(env._plant_context)
+        env.walker.set_mujoco_state(env._plant_context, qpos + np.eye(len(qpos))[0] * dx, qvel)  # rootx
+
+    check_render_follows_the_model(WALK, move_forward)

@@ -28,6 +28,7 @@ from pydrake.systems.primitives import MatrixGain
 
 from hpc_drake.cheetah import tasks
 from hpc_drake.cheetah.model import DEFAULT_TIME_STEP, JOINT_NAMES, add_half_cheetah
+from hpc_drake.humanoid.camera import TrackingCamera
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as cheetah.env.MODES)
 
 OBSERVATION_NAMES = tuple(f"{j}_position" for j in JOINT_NAMES[1:]) + tuple(f"{j}_velocity" for j in JOINT_NAMES)
@@ -36,13 +37,13 @@ PLACEHOLDER_SEEDS = {tasks.WALK: 1, tasks.RUN: 2}
 
 
 class CheetahEnv(LocomotionEnv):
-    metadata = {"render_modes": [], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
     _tasks = tasks
     _default_time_step = DEFAULT_TIME_STEP
     observation_names = OBSERVATION_NAMES
     _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
-    _render_error = "the half-cheetah envs do not render"
+    _tracking_camera = TrackingCamera(distance=3.0, eye_height=1.2, target_height=0.4)
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):

@@ -7,11 +7,13 @@
     primitives.py    the walking and running primitives' sources (checkpoints, placeholders)
     controller.py    the jog controller: the arm's PrimitiveSystem, GaussianComposer, ActionSquash
     env_base.py      LocomotionEnv: the kwargs, Diagram, reset and step both envs share
+    camera.py        render_mode='rgb_array': the camera that follows the model, the floor's marks
     env.py           HumanoidEnv: hpc_drake/HumanoidWalk-v0, HumanoidRun-v0, HumanoidJog-v0
     registration.py  the env ids
 
-mjcf.py, model.py (finish_mjcf_plant), primitives.py, controller.py (build_composed_controller)
-and env_base.py (LocomotionEnv) also serve the half-cheetah, the lighter model (hpc_drake.cheetah).
+mjcf.py, model.py (finish_mjcf_plant), primitives.py, controller.py (build_composed_controller),
+env_base.py (LocomotionEnv) and camera.py also serve the lighter models (hpc_drake.cheetah,
+hpc_drake.walker).
 
 Nothing here is imported by `import hpc_drake` but the registration (no Drake import).
 See docs/humanoid.md.

@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from hpc_drake.humanoid import tasks
+from hpc_drake.humanoid.camera import TrackingCamera
 from hpc_drake.humanoid.env_base import MODES, LocomotionEnv  # noqa: F401  (MODES: kept as humanoid.env.MODES)
 from hpc_drake.humanoid.model import DEFAULT_TIME_STEP, add_humanoid, initial_positions
 from hpc_drake.humanoid.observation import (ALL_BLOCKS, INCLUDE_FLAGS, HumanoidObservation, drake_to_mujoco,
@@ -38,11 +39,11 @@ from hpc_drake.humanoid.primitives import PLACEHOLDER_SEEDS
 
 
 class HumanoidEnv(LocomotionEnv):
-    metadata = {"render_modes": [], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
     _tasks = tasks
     _default_time_step = DEFAULT_TIME_STEP
     _placeholder_seeds = PLACEHOLDER_SEEDS
-    _render_error = "the humanoid envs do not render yet"
+    _tracking_camera = TrackingCamera(distance=4.0, eye_height=2.0, target_height=1.0)
 
     def __init__(self, task: str, *args, include_cinert_in_observation: bool = True,
                  include_cvel_in_observation: bool = True, include_qfrc_actuator_in_observation: bool = True,
@@ -93,6 +94,10 @@ class HumanoidEnv(LocomotionEnv):
     def _x_position(self):
         """The centre of mass's x (Humanoid-v5's)."""
         return self._com_position()[0]
+
+    def _camera_point(self):
+        """The centre of mass's x and y (the humanoid can turn off the x axis)."""
+        return self._com_position()[:2]
 
     def _step_reward(self, x_velocity, x_position, applied, info: dict) -> tuple[float, bool]:
         torso_z = float(self._obs[0])

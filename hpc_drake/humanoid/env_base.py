@@ -14,10 +14,11 @@ attributes), then the forward velocity of the subclass's x position over the ste
 
 A subclass sets `_tasks` (its task module: POLICY_PERIOD, MAX_EPISODE_STEPS, JOG, task_spec),
 `_default_time_step` (its model's plant step), `_observation_dim`, `_placeholder_seeds` (humanoid.primitives.resolve_primitive's) and
-`_render_error`, and gives the model (`_add_model`), its observation system, its reset state
-and limits (`_init_default_state`, `_draw_reset_state`), its x position and its step reward
-(`_step_reward`); one whose observation needs more than the plant state wires it in
-`_connect_observation`.
+`_tracking_camera` (humanoid.camera's, for render_mode='rgb_array'), and gives the model
+(`_add_model`), its observation system, its reset state and limits (`_init_default_state`,
+`_draw_reset_state`), its x position and its step reward (`_step_reward`); one whose
+observation needs more than the plant state wires it in `_connect_observation`, one whose
+camera should follow more than its x position says so in `_camera_point`.
 """
 
 from __future__ import annotations
@@ -28,12 +29,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from hpc_drake.composition import RULES
+from hpc_drake.humanoid import camera
 from hpc_drake.humanoid.controller import advance_one_step, apply_step_action, build_composed_controller
 from hpc_drake.humanoid.model import drake_warnings_collected
 from hpc_drake.humanoid.primitives import resolve_primitives
 from hpc_drake.point_contact import DEFAULT_CONTACT_APPROXIMATION
 
 MODES = ("flat", "meta")
+RENDER_MODES = (None, "rgb_array")
 
 
 class LocomotionEnv(gym.Env):
@@ -41,7 +44,7 @@ class LocomotionEnv(gym.Env):
     _default_time_step: float  # s, the model's plant step
     _observation_dim: int
     _placeholder_seeds: dict[str, int]
-    _render_error: str  # "the ... envs do not render"
+    _tracking_camera: camera.TrackingCamera
 
     def __init__(self, task: str, mode: str = "flat", primitives=None, composition: str = "hpc",
                  deterministic: bool = False, target_velocity: float | None = None,
@@ -51,7 +54,7 @@ class LocomotionEnv(gym.Env):
         time_step = self._default_time_step if time_step is None else time_step
         self._check_kwargs(mode, composition, render_mode, time_step, max_episode_steps)
         self.mode, self.composition, self.deterministic = mode, composition, bool(deterministic)
-        self.render_mode = None
+        self.render_mode = render_mode
         self.max_episode_steps = int(max_episode_steps or self._tasks.MAX_EPISODE_STEPS)
         builder = DiagramBuilder()
         self._model = model = self._add_model(builder, time_step, contact_approximation)
@@ -69,6 +72,10 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"primitives= is for mode='meta', got mode={mode!r}")
         else:
             builder.ExportInput(model.actuation.get_input_port(), "action")
+        self._camera = None
+        if render_mode == "rgb_array":
+            camera.add_renderer(model.scene_graph)
+            self._camera = camera.color_camera()
         self._finish_build(builder)
         self.primitive_names = list(self.task_spec.children) if mode == "meta" else None
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._observation_dim,), np.float64)
@@ -83,8 +90,8 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if composition not in RULES:
             raise ValueError(f"composition must be one of {RULES}, got {composition!r}")
-        if render_mode is not None:
-            raise ValueError(f"{self._render_error}: render_mode must be None, got {render_mode!r}")
+        if render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         period = self._tasks.POLICY_PERIOD
         steps = period / time_step if time_step > 0 else 0.0
         if not (time_step > 0 and abs(steps - round(steps)) < 1e-9):
@@ -165,6 +172,14 @@ class LocomotionEnv(gym.Env):
         truncated = not terminated and self._steps >= self.max_episode_steps
         return self._obs.copy(), reward, terminated, truncated, info
 
+    def render(self):
+        """render_mode='rgb_array': the (480, 480, 3) uint8 image from the camera that follows the
+        model (humanoid.camera); None otherwise."""
+        if self._camera is None:
+            return None
+        pose = self._tracking_camera.pose(self._camera_point())
+        return camera.render(self._model.scene_graph, self.context, self._camera, pose)
+
     # ---- the subclass's ---------------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):
         """Add the plant (finalized) and its action gain; return the model's handle (plant,
@@ -194,6 +209,11 @@ class LocomotionEnv(gym.Env):
     def _step_reward(self, x_velocity, x_position, applied, info: dict) -> tuple[float, bool]:
         """(reward, terminated) of the step; puts the step's terms in info."""
         raise NotImplementedError
+
+    def _camera_point(self):
+        """The world (x, y) the camera follows: by default the forward position on y = 0 (the
+        planar models')."""
+        return self._x_position(), 0.0
 
     # ---- helpers --------------------------------------------------------------------------------------
     def _observation(self) -> np.ndarray:

@@ -135,9 +135,10 @@ def evaluate_checkpoint(directory, episodes: int = 100, seed: int = 0, on_episod
         env.close()
 
 
-def load_checkpoint_and_env(directory):
-    """(module, metadata, env) of an exported policy, its env rebuilt from the metadata and
-    checked against it (task, feature and action names): CheckpointError names the file."""
+def load_checkpoint_and_env(directory, render_mode: str | None = None):
+    """(module, metadata, env) of an exported policy, its env rebuilt from the metadata (with
+    `render_mode` when given) and checked against it (task, feature and action names):
+    CheckpointError names the file."""
     from hpc_drake import checkpoints
 
     if not Path(directory).exists():
@@ -156,6 +157,8 @@ def load_checkpoint_and_env(directory):
     check_env_kwargs(extra["env_id"], env_kwargs, f"{Path(directory) / checkpoints.METADATA_FILE}: extra.env_kwargs")
     if "auxiliary" in metadata:
         env_kwargs = _auxiliary_env_kwargs(directory, metadata, env_kwargs)
+    if render_mode is not None:
+        env_kwargs = {**env_kwargs, "render_mode": render_mode}
     env = make_env(extra["env_id"], env_kwargs)
     try:
         _check_policy_fits_env(directory, metadata, env, extra["env_id"])
@@ -265,6 +268,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no line per episode")
     parser.add_argument("--weights-plot", metavar="PNG",
                         help="also plot episode 0's composition weights against time (meta-policy checkpoints)")
+    parser.add_argument("--frames", metavar="PNG",
+                        help="also render episode 0 as a grid of frames (the env made with render_mode='rgb_array')")
+    parser.add_argument("--frame-every", type=float, default=0.5, metavar="SECONDS",
+                        help="simulated seconds between --frames' frames (default 0.5)")
 
 
 def run(args) -> int:
@@ -275,7 +282,14 @@ def run(args) -> int:
         weights_plot = getattr(args, "weights_plot", None)
         if weights_plot:
             check_writable(weights_plot, "--weights-plot")
-        module, metadata, env = load_checkpoint_and_env(args.checkpoint)
+        frames = getattr(args, "frames", None)
+        if frames:
+            from hpc_drake.frames import frame_interval_steps
+
+            check_writable(frames, "--frames")
+            frame_interval_steps(args.frame_every, 1.0)  # the interval's check, before the env is built
+        # a rendering env steps as any other (tests/test_envs.py, tests/locomotion_checks.py)
+        module, metadata, env = load_checkpoint_and_env(args.checkpoint, "rgb_array" if frames else None)
         if weights_plot:
             try:
                 panels = _weight_panels(args.checkpoint, metadata, env)
@@ -291,6 +305,8 @@ def run(args) -> int:
     try:
         if weights_plot:  # one episode, before the long evaluation
             _plot_first_episode(args.checkpoint, module, metadata, env, args.seed, panels, weights_plot)
+        if frames:
+            _render_first_episode(module, metadata, env, args.seed, args.frame_every, frames)
         result = run_checkpoint(args.checkpoint, module, metadata, env, args.episodes, args.seed, progress)
     finally:
         env.close()
@@ -343,6 +359,21 @@ def _plot_first_episode(directory, module, metadata, env, seed: int, panels, pat
     outcome = {True: "success", False: "failure"}.get(episode.info.get("is_success"), "ended")
     plot_weight_panels(weights, panels, path, f"{_meta(metadata, 'task')}, the episode of seed {seed}: {outcome}, "
                        f"{episode.steps} steps")
+    print(f"  wrote {path}")
+
+
+def _render_first_episode(module, metadata, env, seed: int, every: float, path) -> None:
+    """Episode 0 (the evaluation's first) rendered every `every` s (hpc_drake.frames)."""
+    from hpc_drake.frames import MAX_FRAMES, record_frames, save_frames
+
+    kind = _meta(metadata, "kind")
+    recorded = record_frames(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, every)
+    success = recorded.info.get("is_success")
+    outcome = {True: "success", False: "failure"}.get(success, "time limit" if recorded.truncated else "ended")
+    cut = len(recorded.images) == MAX_FRAMES  # (possibly) more of the episode than was shown
+    save_frames(recorded, path, f"{_meta(metadata, 'task')}, the episode of seed {seed}: {outcome}, {recorded.steps} "
+                f"steps, return {recorded.episode_return:.1f}; a frame every {every:g} s"
+                + (f", the first {MAX_FRAMES}" if cut else ""))
     print(f"  wrote {path}")
 
 

@@ -25,6 +25,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain, Saturation
 
+from hpc_drake.humanoid.camera import TrackingCamera
 from hpc_drake.humanoid.env_base import LocomotionEnv
 from hpc_drake.walker import tasks
 from hpc_drake.walker.model import DEFAULT_TIME_STEP, JOINT_NAMES, add_walker2d
@@ -56,13 +57,13 @@ def walker_observation(walker):
 
 
 class WalkerEnv(LocomotionEnv):
-    metadata = {"render_modes": [], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1.0 / tasks.POLICY_PERIOD))}
     _tasks = tasks
     _default_time_step = DEFAULT_TIME_STEP
     observation_names = OBSERVATION_NAMES
     _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
-    _render_error = "the walker envs do not render"
+    _tracking_camera = TrackingCamera(distance=4.0, eye_height=2.0, target_height=1.0)
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):
