@@ -6,6 +6,12 @@ seconds of simulated time (a whole number of env steps: the env's `policy_period
 1 / metadata['render_fps']), up to MAX_FRAMES (the first ones: the episode's length is not known while it runs). The frames
 are laid out MAX_COLUMNS to a row, each labelled with its time, so a gait or a grasp can be
 read off one image.
+
+Several policies side by side, a row each (their episode 0, the first frames), e.g. the
+gaits a jog is composed from against the jog:
+
+    python -m hpc_drake.frames CHECKPOINT [CHECKPOINT ...] --out PNG [--every 1.0]
+        [--seed 100000] [--columns 8]
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ class RecordedFrames:
     episode_return: float
     info: dict  # the last step's
     truncated: bool
+    mean_x_velocity: float | None = None  # m/s over the episode, for envs whose info has x_velocity
 
 
 def frame_interval_steps(every: float, steps_per_second: float) -> int:
@@ -50,14 +57,17 @@ def record_frames(env, policy, seed: int, every: float, max_frames: int = MAX_FR
     interval = frame_interval_steps(every, 1.0 / period)
     obs, info = env.reset(seed=seed)
     times, images = [0.0], [env.render()]
-    steps, total, terminated, truncated = 0, 0.0, False, False
+    steps, total, terminated, truncated, velocities = 0, 0.0, False, False, []
     while not (terminated or truncated):
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         steps, total = steps + 1, total + float(reward)
+        if "x_velocity" in info:
+            velocities.append(float(info["x_velocity"]))
         if steps % interval == 0 and len(images) < max_frames:
             times.append(steps * period)
             images.append(env.render())
-    return RecordedFrames(times, images, steps, total, info, bool(truncated))
+    speed = float(np.mean(velocities)) if velocities else None
+    return RecordedFrames(times, images, steps, total, info, bool(truncated), speed)
 
 
 def save_frames(recorded: RecordedFrames, path, title: str, columns: int = MAX_COLUMNS) -> None:
@@ -83,3 +93,77 @@ def save_frames(recorded: RecordedFrames, path, title: str, columns: int = MAX_C
         ax.set_title(f"{t:.2f} s", fontsize=8)
     fig.suptitle(title, fontsize=10)
     save_figure(fig, Path(path))
+
+
+def save_frame_rows(rows: list[tuple[str, RecordedFrames]], path, columns: int = MAX_COLUMNS) -> None:
+    """One row per (label, recorded episode): its first `columns` frames, the label over them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hpc_drake.rl.publish import save_figure
+
+    cols = min(columns, max(len(r.images) for _, r in rows))
+    height, width = rows[0][1].images[0].shape[:2]
+    panel = 2.0
+    fig = plt.figure(figsize=(panel * cols, (panel * height / width + 0.45) * len(rows)), layout="constrained")
+    for subfig, (label, recorded) in zip(np.atleast_1d(fig.subfigures(len(rows), 1)), rows):
+        axes = subfig.subplots(1, cols, squeeze=False)[0]
+        for ax in axes:
+            ax.axis("off")
+        for ax, t, image in zip(axes, recorded.times, recorded.images):
+            ax.imshow(image)
+            ax.set_title(f"{t:.2f} s", fontsize=8)
+        subfig.suptitle(label, fontsize=10, x=0.01, ha="left")
+    save_figure(fig, Path(path))
+
+
+def episode_label(name: str, recorded: RecordedFrames) -> str:
+    """'name: 1.54 m/s, return 2217.6 over 1000 steps (time limit)'."""
+    success = recorded.info.get("is_success")
+    outcome = {True: "success", False: "failure"}.get(success, "time limit" if recorded.truncated else "ended")
+    speed = "" if recorded.mean_x_velocity is None else f"{recorded.mean_x_velocity:.2f} m/s, "
+    return f"{name}: {speed}return {recorded.episode_return:.1f} over {recorded.steps} steps ({outcome})"
+
+
+def main(argv=None) -> int:
+    import argparse
+    import sys
+
+    from hpc_drake.rl.envutil import ActionMap, policy_fn
+    from hpc_drake.rl.evaluate import check_writable, load_checkpoint_and_env
+
+    parser = argparse.ArgumentParser(prog="python -m hpc_drake.frames", description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoints", nargs="+", metavar="CHECKPOINT", help="policy directories, a row each")
+    parser.add_argument("--out", required=True, metavar="PNG")
+    parser.add_argument("--every", type=float, default=1.0, metavar="SECONDS", help="between frames (default 1.0)")
+    parser.add_argument("--seed", type=int, default=100000, help="the episode's reset seed (default 100000)")
+    parser.add_argument("--columns", type=int, default=MAX_COLUMNS, help="frames a row (default 8)")
+    args = parser.parse_args(argv)
+    try:  # every input before the first episode
+        frame_interval_steps(args.every, 1.0)
+        if args.columns < 1:
+            raise ValueError(f"--columns must be at least 1, got {args.columns}")
+        check_writable(args.out, "--out")
+        loaded = [load_checkpoint_and_env(c, "rgb_array") for c in args.checkpoints]
+    except ValueError as e:  # CheckpointError, bad env kwargs, bad arguments
+        print(f"python -m hpc_drake.frames: error: {e}", file=sys.stderr)
+        return 2
+    rows = []
+    for directory, (module, metadata, env) in zip(args.checkpoints, loaded):
+        kind = metadata["kind"]
+        try:
+            recorded = record_frames(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), args.seed,
+                                     args.every, max_frames=args.columns)
+        finally:
+            env.close()
+        rows.append((episode_label(f"{metadata['task']} ({directory})", recorded), recorded))
+        print(rows[-1][0], flush=True)
+    save_frame_rows(rows, args.out, args.columns)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -83,3 +83,29 @@ def test_evaluate_a_bad_frame_interval_is_one_line_before_any_episode(tmp_path, 
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "positive number of seconds" in err, err
     assert not out.exists()
+
+
+def test_frame_rows_of_two_policies(tmp_path, capsys):
+    """`python -m hpc_drake.frames`: a row per checkpoint, each its episode 0's first frames,
+    labelled with the task, the outcome and (locomotion) the speed."""
+    out = tmp_path / "rows.png"
+    assert frames.main(["training/checkpoints/picking", "training/checkpoints/grasping", "--out", str(out),
+                        "--every", "0.5", "--columns", "3"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("picking (training/checkpoints/picking): return ") and "(success)" in lines[0]
+    assert lines[1].startswith("grasping (training/checkpoints/grasping): return ")
+    height, width = plt.imread(out).shape[:2]
+    assert 0.8 * width < 2 * height < 1.5 * width  # two rows of three 4:3 frames and their labels
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["training/checkpoints/no_such_task"], "does not exist"),
+    (["training/checkpoints/picking", "--columns", "0"], "--columns must be at least 1"),
+    (["training/checkpoints/picking", "--every", "-1"], "positive number of seconds"),
+])
+def test_frame_rows_bad_input_is_one_line(tmp_path, capsys, argv, match):
+    out = tmp_path / "rows.png"
+    assert frames.main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err, err
+    assert not out.exists()

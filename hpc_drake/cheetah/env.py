@@ -43,7 +43,7 @@ class CheetahEnv(LocomotionEnv):
     observation_names = OBSERVATION_NAMES
     _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
-    _tracking_camera = TrackingCamera(distance=3.0, eye_height=1.2, target_height=0.4)
+    _tracking_camera = TrackingCamera(distance=2.5, eye_height=1.0, target_height=0.35)
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):

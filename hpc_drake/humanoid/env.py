@@ -43,7 +43,7 @@ class HumanoidEnv(LocomotionEnv):
     _tasks = tasks
     _default_time_step = DEFAULT_TIME_STEP
     _placeholder_seeds = PLACEHOLDER_SEEDS
-    _tracking_camera = TrackingCamera(distance=4.0, eye_height=2.0, target_height=1.0)
+    _tracking_camera = TrackingCamera(distance=3.5, eye_height=1.8, target_height=0.9)
 
     def __init__(self, task: str, *args, include_cinert_in_observation: bool = True,
                  include_cvel_in_observation: bool = True, include_qfrc_actuator_in_observation: bool = True,

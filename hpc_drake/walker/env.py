@@ -63,7 +63,7 @@ class WalkerEnv(LocomotionEnv):
     observation_names = OBSERVATION_NAMES
     _observation_dim = OBSERVATION_DIM
     _placeholder_seeds = PLACEHOLDER_SEEDS
-    _tracking_camera = TrackingCamera(distance=4.0, eye_height=2.0, target_height=1.0)
+    _tracking_camera = TrackingCamera(distance=3.0, eye_height=1.6, target_height=0.8)
 
     # ---- LocomotionEnv's hooks ------------------------------------------------------------------
     def _add_model(self, builder, time_step, contact_approximation):
