@@ -9,6 +9,7 @@ SEED + k. Writes under --out (default runs/demo):
 
     success.md, success.json   per-episode success, return, length; totals; the policies used
     weights.png                the first episode's weights against time (the paper's figure 4)
+    frames.png                 that episode rendered, a frame every FRAME_EVERY s
     episode.html               a meshcat replay of that episode (self-contained, offline)
     hierarchy.svg, .png        the controller Diagram of the hierarchy, nested levels shown
 """
@@ -40,6 +41,9 @@ WEIGHT_PANELS = (
     ("picking_weights", "level 2: picking", ("reaching", "grasping")),
     ("placing_weights", "level 2: placing", ("reaching", "releasing")),
 )
+
+
+FRAME_EVERY = 0.5  # s between frames.png's frames (the shipped hierarchy picks and places in about 3 s)
 
 
 @dataclass
@@ -95,11 +99,15 @@ def run(args) -> int:
     def make_env(**kwargs):
         return gymnasium.make(ENV_ID, mode="meta", primitives=tree, deterministic=True, **kwargs)
 
-    # Only the plotted episode is recorded: a visualizer in the diagram costs time every step.
-    env = make_env(meshcat=True)
+    from hpc_drake.frames import FrameRecorder, save_frames
+
+    # Only the plotted episode is recorded and rendered: a visualizer in the diagram costs time
+    # every step (rendering steps exactly as not rendering)
+    env = FrameRecorder(make_env(meshcat=True, render_mode="rgb_array"), FRAME_EVERY)
     env.unwrapped.start_recording()
     episodes = [run_episode(env, tree.weights, 0, args.seed, keep_weights=True)]
     html = env.unwrapped.save_recording(out / "episode.html")
+    recorded_frames = env.recorded()
     env.close()
     if args.episodes > 1:
         env = make_env()
@@ -108,8 +116,10 @@ def run(args) -> int:
     elapsed = time.perf_counter() - started
 
     files = {"success": out / "success.md", "success_json": out / "success.json", "weights": out / "weights.png",
-             "episode": html}
+             "frames": out / "frames.png", "episode": html}
     plot_weights(episodes[0], files["weights"])
+    save_frames(recorded_frames, files["frames"], f"{TASK}, episode 0 (seed {args.seed}): {episodes[0].outcome}, "
+                f"a frame every {FRAME_EVERY:g} s")
     from hpc_drake.diagrams import render
     from hpc_drake.systems import build_compound_controller
 
@@ -122,7 +132,7 @@ def run(args) -> int:
         f"# hpc-drake demo: {TASK}, level 3 over level 2 over level 1\n\n"
         f"{len(episodes)} deterministic episodes, seeds {args.seed}..{args.seed + len(episodes) - 1}, "
         f"policies: {args.primitives}.\n\n## Policies\n\n{tree.describe()}\n\n## Episodes\n\n{table}\n\n"
-        f"The weights plot and the meshcat replay show episode 0 (seed {args.seed}).\n")
+        f"The weights plot, the frames and the meshcat replay show episode 0 (seed {args.seed}).\n")
     files["success_json"].write_text(json.dumps({
         "task": TASK, "env_id": ENV_ID, "mode": args.primitives, "seed": args.seed, **summary,
         "episodes": [{k: v for k, v in asdict(e).items() if k != "weights"} for e in episodes],
@@ -132,7 +142,8 @@ def run(args) -> int:
     print(table)
     print(f"\n{len(episodes)} episodes in {elapsed:.1f} s wall time")
     for label, path in (("success table", files["success"]), ("success JSON", files["success_json"]),
-                        ("weights plot", files["weights"]), ("meshcat replay (open in a browser, offline)", html),
+                        ("weights plot", files["weights"]), ("frames", files["frames"]),
+                        ("meshcat replay (open in a browser, offline)", html),
                         ("hierarchy diagram", files["hierarchy_svg"]), ("hierarchy diagram", files["hierarchy_png"])):
         print(f"{label}: {path}")
     return 0

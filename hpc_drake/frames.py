@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 MAX_FRAMES = 40
@@ -46,28 +47,57 @@ def frame_interval_steps(every: float, steps_per_second: float) -> int:
     return max(1, round(every * steps_per_second))
 
 
+class FrameRecorder(gym.Wrapper):
+    """Keeps env.render() at each reset and every `every` seconds of env steps after it, at most
+    `max_frames` an episode, with the episode's steps, return and forward speed: wrap an env
+    made with render_mode='rgb_array', run an episode through the wrapper by any loop, then
+    read `recorded()`."""
+
+    def __init__(self, env, every: float, max_frames: int = MAX_FRAMES):
+        super().__init__(env)
+        base = env.unwrapped
+        if base.render_mode != "rgb_array":
+            raise ValueError(f"frames need an env made with render_mode='rgb_array', got {base.render_mode!r}")
+        # the env's own step when it says (render_fps is rounded to a whole number)
+        self.period = getattr(base, "policy_period", None) or 1.0 / float(base.metadata["render_fps"])
+        self.interval = frame_interval_steps(every, 1.0 / self.period)
+        self.max_frames = max_frames
+        self._episode = None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._episode = RecordedFrames([0.0], [self.env.render()], 0, 0.0, info, False)
+        self._velocities = []
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        e = self._episode
+        e.steps, e.episode_return, e.info, e.truncated = e.steps + 1, e.episode_return + float(reward), info, bool(truncated)
+        if "x_velocity" in info:
+            self._velocities.append(float(info["x_velocity"]))
+        if e.steps % self.interval == 0 and len(e.images) < self.max_frames:
+            e.times.append(e.steps * self.period)
+            e.images.append(self.env.render())
+        return obs, reward, terminated, truncated, info
+
+    def recorded(self) -> RecordedFrames:
+        """The episode since the last reset (its frames so far)."""
+        if self._episode is None:
+            raise ValueError("no episode recorded: reset the FrameRecorder first")
+        self._episode.mean_x_velocity = float(np.mean(self._velocities)) if self._velocities else None
+        return self._episode
+
+
 def record_frames(env, policy, seed: int, every: float, max_frames: int = MAX_FRAMES) -> RecordedFrames:
     """Run one episode (reset with `seed`, action = policy(obs)), keeping a frame at the reset
     and every `every` seconds after it, at most `max_frames`."""
-    base = env.unwrapped
-    if base.render_mode != "rgb_array":
-        raise ValueError(f"frames need an env made with render_mode='rgb_array', got {base.render_mode!r}")
-    # the env's own step when it says (render_fps is rounded to a whole number)
-    period = getattr(base, "policy_period", None) or 1.0 / float(base.metadata["render_fps"])
-    interval = frame_interval_steps(every, 1.0 / period)
-    obs, info = env.reset(seed=seed)
-    times, images = [0.0], [env.render()]
-    steps, total, terminated, truncated, velocities = 0, 0.0, False, False, []
+    recorder = FrameRecorder(env, every, max_frames)
+    obs, _ = recorder.reset(seed=seed)
+    terminated = truncated = False
     while not (terminated or truncated):
-        obs, reward, terminated, truncated, info = env.step(policy(obs))
-        steps, total = steps + 1, total + float(reward)
-        if "x_velocity" in info:
-            velocities.append(float(info["x_velocity"]))
-        if steps % interval == 0 and len(images) < max_frames:
-            times.append(steps * period)
-            images.append(env.render())
-    speed = float(np.mean(velocities)) if velocities else None
-    return RecordedFrames(times, images, steps, total, info, bool(truncated), speed)
+        obs, _, terminated, truncated, _ = recorder.step(policy(obs))
+    return recorder.recorded()
 
 
 def save_frames(recorded: RecordedFrames, path, title: str, columns: int = MAX_COLUMNS) -> None:

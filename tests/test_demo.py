@@ -6,6 +6,7 @@
 import argparse
 import json
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 import torch
@@ -75,10 +76,16 @@ def test_demo_writes_its_files_for_one_scripted_episode(tmp_path):
     out = tmp_path / "demo"
     args = argparse.Namespace(out=str(out), episodes=1, seed=0, primitives="scripted")
     assert demo.run(args) == 0
-    for name in ("success.md", "success.json", "weights.png", "episode.html", "hierarchy.svg", "hierarchy.png"):
+    for name in ("success.md", "success.json", "weights.png", "frames.png", "episode.html", "hierarchy.svg",
+                 "hierarchy.png"):
         assert (out / name).stat().st_size > 0, name
     result = json.loads((out / "success.json").read_text())
     [episode] = result["episodes"]
+    # frames.png: a frame at the reset and every FRAME_EVERY s (20 steps of 50 ms), 8 to a row
+    count = 1 + episode["length"] // round(demo.FRAME_EVERY / 0.05)
+    cols, rows = min(count, 8), -(-count // 8)
+    height, width = plt.imread(out / "frames.png").shape[:2]
+    assert width / height == pytest.approx(2 * cols / (2 * 0.75 * rows + 0.5), rel=0.15)
     assert episode["seed"] == 0 and result["mode"] == "scripted"
     assert episode["success"] and result["successes"] == 1  # the scripted hierarchy places the box
     assert result["policies"]["reaching"]["source"] == "scripted"
