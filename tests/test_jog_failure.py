@@ -3,6 +3,7 @@ fixed-weights sweep over stand-in primitives, the figures and summary it writes,
 
 from __future__ import annotations
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
@@ -55,6 +56,11 @@ def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_p
     jog_failure.plot_joint_velocities({"walk": samples["walk"], "flat SAC jog": samples["run"]}, result["joints"],
                                       overlaps, tmp_path / "joints.png")
     jog_failure.write_summary(result, tmp_path / "summary.md", "the command")
+    jog_failure.render_gaits(JOG, {}, 7, tmp_path / "gaits.png", every=0.1,
+                             env_kwargs={"primitives": "placeholder", "max_episode_steps": 6})
+    height, width = plt.imread(tmp_path / "gaits.png").shape[:2]
+    # two rows (walk, run) of four square frames (the reset and steps 2, 4, 6 of 50 ms) and a label each
+    assert height / width == pytest.approx(2 * (2 + 0.45) / (4 * 2), rel=0.15)
     for name in ("speed.png", "episode.png", "joints.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     summary = (tmp_path / "summary.md").read_text()

@@ -23,8 +23,11 @@ and the run's):
    best meta-policy (highest mean return) and the flat jog, and the overlap of each
    distribution with the flat jog's (the overlap coefficient: the sum over bins of the smaller
    of two normalised histograms; 1 = the same distribution, 0 = disjoint).
+5. the gaits: the first held-out episode of the walk, the run, the best meta-policy and the
+   flat jog rendered, a frame every GAIT_FRAME_EVERY s (hpc_drake.frames).
 Writes OUT/jog_failure.json (every number above, the commands' inputs, the platform),
-OUT/speed_vs_weight.png, OUT/jog_episode.png, OUT/joint_velocities.png and OUT/summary.md.
+OUT/speed_vs_weight.png, OUT/jog_episode.png, OUT/joint_velocities.png, OUT/gaits.png and
+OUT/summary.md.
 """
 
 from __future__ import annotations
@@ -321,6 +324,35 @@ def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weights=
     return result, runs, samples
 
 
+GAIT_FRAME_EVERY = 1.0  # s between gaits.png's frames
+
+
+def render_gaits(env_id: str, checkpoints: dict, seed: int, path: Path, every: float = GAIT_FRAME_EVERY,
+                 env_kwargs=None) -> None:
+    """gaits.png: the first held-out episode of the walk (w = 0) and the run (w = 1) on the jog
+    env, then of each checkpoint of `checkpoints` (label -> directory: the best meta-policy,
+    the flat jog), a row of frames each (hpc_drake.frames)."""
+    from hpc_drake.frames import MAX_COLUMNS, episode_label, record_frames, save_frame_rows
+
+    rows = []
+    env = make_env(env_id, {"mode": "meta", "deterministic": True, "render_mode": "rgb_array", **(env_kwargs or {})})
+    try:
+        size = len(env.unwrapped.primitive_names)
+        for label, w_run in (("walk (w = 0)", 0.0), ("run (w = 1)", 1.0)):
+            rows.append((label, record_frames(env, fixed_weight_policy(w_run, size), seed, every, MAX_COLUMNS)))
+    finally:
+        env.close()
+    for label, directory in checkpoints.items():
+        module, metadata, env = load_checkpoint_and_env(directory, "rgb_array")
+        try:
+            kind = metadata["kind"]
+            policy = policy_fn(module, kind, ActionMap(env.action_space, kind))
+            rows.append((label, record_frames(env, policy, seed, every, MAX_COLUMNS)))
+        finally:
+            env.close()
+    save_frame_rows([(episode_label(label, recorded), recorded) for label, recorded in rows], path)
+
+
 def _run_checkpoint(directory, episodes: int, seed: int) -> dict:
     module, metadata, env = load_checkpoint_and_env(directory)
     try:
@@ -423,6 +455,11 @@ def main(argv=None) -> int:
     overlaps = result.get("joint_velocity_overlap_with_flat_jog", {})
     if overlaps:
         plot_joint_velocities(samples, result["joints"], overlaps, out / "joint_velocities.png")
+    gaits = {f"meta-policy {result['best_meta']}": dict(zip(map(_run_name, args.meta), args.meta))[result["best_meta"]]
+             } if result["best_meta"] else {}
+    if args.flat:
+        gaits["flat SAC jog"] = args.flat
+    render_gaits(args.env, gaits, args.seed, out / "gaits.png")
     write_summary(result, out / "summary.md", command)
     print(f"wrote {out}/jog_failure.json, summary.md and the figures")
     return 0
