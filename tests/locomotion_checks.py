@@ -93,7 +93,14 @@ def _orange_pixels(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.nonzero((r > g + 20) & (g > b + 20))
 
 
-def check_render_follows_the_model(env_id: str, move_forward) -> None:
+def move_planar_root(env, dx: float) -> None:
+    """The walker's or the half-cheetah's rootx (MuJoCo's qpos[0]) moved forward by dx."""
+    model = env._model
+    qpos, qvel = model.mujoco_state(env._plant_context)
+    model.set_mujoco_state(env._plant_context, qpos + np.eye(len(qpos))[0] * dx, qvel)
+
+
+def check_render_follows_the_model(env_id: str, move_forward=move_planar_root) -> None:
     """render_mode='rgb_array': a 480 x 480 image of the scene whose body sits at the image's
     centre column, and stays there, pixel for pixel, when the model is moved 5.3 m forward
     (`move_forward(env, dx)`: the camera follows it) while the floor's marks under it move;

@@ -285,11 +285,7 @@ def test_bad_kwargs_give_one_line_errors(env_id, kwargs, match):
 
 
 def test_render_follows_the_half_cheetah():
-    def move_forward(env, dx):
-        qpos, qvel = env.cheetah.mujoco_state(env._plant_context)
-        env.cheetah.set_mujoco_state(env._plant_context, qpos + np.eye(len(qpos))[0] * dx, qvel)  # rootx
-
-    check_render_follows_the_model(WALK, move_forward)
+    check_render_follows_the_model(WALK)  # moved by its rootx
 
 
 def test_bad_episode_length_gives_a_one_line_error():

@@ -276,8 +276,4 @@ def test_a_held_zero_action_falls_as_in_mujoco(envs, mujoco):
 
 
 def test_render_follows_the_walker():
-    def move_forward(env, dx):
-        qpos, qvel = env.walker.mujoco_state(env._plant_context)
-        env.walker.set_mujoco_state(env._plant_context, qpos + np.eye(len(qpos))[0] * dx, qvel)  # rootx
-
-    check_render_follows_the_model(WALK, move_forward)
+    check_render_follows_the_model(WALK)  # moved by its rootx
