@@ -315,6 +315,18 @@ def test_render_rgb_array_shows_the_box_where_it_is():
     assert max(centres) - min(centres) > 10  # the boxes were in different places
 
 
+def test_a_rendering_env_steps_as_one_that_does_not(envs):
+    """The camera is one more system reading the scene; the physics is the same to the bit."""
+    rendering, plain = envs("hpc_drake/Grasping-v0", render_mode="rgb_array"), envs("hpc_drake/Grasping-v0")
+    rendering.reset(seed=3)
+    plain.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        action = rng.uniform(-1.0, 1.0, 7).astype(np.float32)
+        rendering.render()
+        np.testing.assert_array_equal(rendering.step(action)[0], plain.step(action)[0])
+
+
 def _run_scripted(env, act, seeds):
     """Successes of `act(obs) -> action` over one episode per seed."""
     successes = 0
