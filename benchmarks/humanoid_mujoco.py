@@ -8,7 +8,10 @@ file's initial pose (largest difference); the collision candidate pairs (MuJoCo'
 different bodies, not parent and child, contype & conaffinity); the standing height (the
 torso height at reset, and with the feet touching the floor at the initial pose); and the
 zero-action run from each env's own reset: torso height at a few times, the first unhealthy
-step (torso below 1 m, where both envs terminate) and the height it comes to rest at.
+step (torso below 1 m, where both envs terminate) and the height it comes to rest at; and how
+long episodes last (to the healthy termination) under actions: zero, uniform random each step
+and one uniform random action held, at full and at a quarter of the motors' range, the same
+action sequences in both envs (`--episodes` each; MuJoCo's action is ours x 0.4).
 """
 
 from __future__ import annotations
@@ -61,10 +64,35 @@ def zero_action_heights(env, seed: int, seconds: float, z_index) -> np.ndarray:
     return np.array(heights)
 
 
+# (label, fraction of the motors' range, a new action each step or one held for the episode)
+ACTION_KINDS = (("zero", 0.0, False), ("random, quarter range", 0.25, False), ("random, full range", 1.0, False),
+                ("held, quarter range", 0.25, True), ("held, full range", 1.0, True))
+
+
+def episode_lengths(env, episodes: int, scale: float, hold: bool, seed: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """(lengths, returns) of `episodes` episodes to the healthy termination under uniform actions
+    in [-scale, scale] of an env whose action space is [-1, 1]; episode k resets with seed + k."""
+    rng = np.random.default_rng(seed)
+    lengths, returns = [], []
+    for k in range(episodes):
+        env.reset(seed=seed + k)
+        action = rng.uniform(-1.0, 1.0, env.action_space.shape) * scale
+        done, steps, total = False, 0, 0.0
+        while not done:
+            if not hold:
+                action = rng.uniform(-1.0, 1.0, env.action_space.shape) * scale
+            _, reward, terminated, truncated, _ = env.step(action.astype(env.action_space.dtype))
+            steps, total, done = steps + 1, total + reward, terminated or truncated
+        lengths.append(steps)
+        returns.append(total)
+    return np.array(lengths), np.array(returns)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--episodes", type=int, default=60, help="episodes per action kind (default 60)")
     args = parser.parse_args()
 
     builder = DiagramBuilder()
@@ -123,6 +151,15 @@ def main() -> None:
     low = HEALTHY_Z_RANGE[0]
     first = [(np.argmax(z < low) + 1) * POLICY_PERIOD for z in (z_drake, z_mj)]
     print(f"  {'first below %.1f m (s)' % low:26s}{first[0]:12.3f}{first[1]:12.3f}")
+
+    # the Drake env's action is a fraction of the motors' range; rescaled, MuJoCo's is the same
+    drake_run = gym.make("hpc_drake/HumanoidRun-v0")
+    mujoco_run = gym.wrappers.RescaleAction(gym.make("Humanoid-v5"), -1.0, 1.0)
+    print(f"episode length in steps (mean +- standard error; return) under actions, {args.episodes} episodes each:")
+    for label, scale, hold in ACTION_KINDS:
+        (ld, rd), (lm, rm) = (episode_lengths(env, args.episodes, scale, hold) for env in (drake_run, mujoco_run))
+        se = [x.std() / np.sqrt(len(x)) for x in (ld, lm)]
+        print(f"  {label:26s}{ld.mean():7.1f} +- {se[0]:.1f} ({rd.mean():.0f})   {lm.mean():7.1f} +- {se[1]:.1f} ({rm.mean():.0f})")
 
 
 if __name__ == "__main__":
