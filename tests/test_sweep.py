@@ -423,3 +423,32 @@ def test_held_out_evaluates_each_finished_trial_once(straight_sweep, monkeypatch
     assert all(r["platform"]["torch"] == torch.__version__ and r["platform"]["cpu"] for r in records.values())
     monkeypatch.setattr(held_out, "evaluate_checkpoint", lambda *a: pytest.fail("evaluated again"))
     assert held_out.held_out([out], episodes=2, log=lambda line: None) == records
+
+
+def _fake_locomotion_trial(sweep_dir, variant, seed, returns, steps=(20000, 40000)):
+    run = sweep_dir / variant / f"seed_{seed}"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"env": {"id": "hpc_drake/HumanoidJog-v0", "kwargs": {"mode": "meta"}},
+                                                 "train": {"total_steps": steps[-1]}}))
+    (run / "evaluations.json").write_text(json.dumps({"evaluations": [
+        {"env_steps": n, "success_rate": None, "mean_return": r} for n, r in zip(steps, returns)]}))
+
+
+def test_a_sweep_without_success_is_summarised_and_drawn_by_its_return(tmp_path):
+    """The locomotion envs report no success: their panel and table are the mean return, the
+    mean over seeds +- the 95% t-interval (by hand: returns 900, 1100 at the end -> 1000 +-
+    12.706 x 141.42 / sqrt(2) = 1270.6)."""
+    for seed, final in ((0, 900.0), (1, 1100.0)):
+        _fake_locomotion_trial(tmp_path, "hpc", seed, (400.0, final))
+    variants = sweep_plot.read_sweep(tmp_path)
+    assert sweep_plot.metric_of(variants["HumanoidJog/hpc"]) == "return"
+    entry = sweep_plot.summarize(variants)["HumanoidJog/hpc"]
+    assert entry["metric"] == "return" and entry["steps"] == 40000
+    assert entry["final_return_mean"] == pytest.approx(1000.0)
+    assert entry["final_return_ci95"] == pytest.approx(12.706 * 141.4214 / 2 ** 0.5, rel=1e-5)
+    assert entry["final_return_per_seed"] == [900.0, 1100.0] and "final_success_mean" not in entry
+    table = sweep_plot.markdown({"HumanoidJog/hpc": entry}, "t")
+    assert "| HumanoidJog | hpc | 2 (0 finished) | 40000 / 40000 | 1000 +- 1271 | 900, 1100 | - |" in table
+    summary = sweep_plot.plot_sweep(tmp_path, tmp_path / "out")
+    assert summary["HumanoidJog/hpc"]["final_return_mean"] == pytest.approx(1000.0)
+    assert (tmp_path / "out" / "plot.png").stat().st_size > 10_000

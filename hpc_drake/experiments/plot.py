@@ -1,4 +1,4 @@
-"""`hpc-drake plot SWEEP_DIR`: success against env steps over seeds, variants overlaid, a panel per task.
+"""`hpc-drake plot SWEEP_DIR`: success (or return) against env steps over seeds, variants overlaid, a panel per task.
 
     hpc-drake plot runs/sweeps/fig5_top [--out training/experiments/fig5_top] [--copy-trials]
     hpc-drake plot runs/sweeps/picking_seeds runs/sweeps/fig5_bottom --out ...   (merged)
@@ -19,6 +19,9 @@ are copied to OUT/<sweep>/<variant>/seed_<k>/, with the sweep's sweep.toml besid
 results folder keeps; no replay buffers).
 Steps are 50 ms policy steps throughout: a trial whose env holds each action for
 decision_interval = k policy steps has its env steps counted k times (as its sweep budgeted it).
+A task whose env reports no success (the locomotion envs: a speed to track, no goal) is drawn
+and summarised by its evaluations' mean return instead (`metric_of`), against its env steps
+(15 ms for the humanoid, 8 ms for the walker, 50 ms for the half-cheetah).
 """
 
 from __future__ import annotations
@@ -83,6 +86,7 @@ def read_sweep(sweep_dir) -> dict:
             "budget": config.get("train", {}).get("total_steps", 0) * k,  # 50 ms steps
             "steps": np.array([e["env_steps"] * k for e in evals]),
             "success": np.array([np.nan if e["success_rate"] is None else e["success_rate"] for e in evals]),
+            "return": np.array([e.get("mean_return", np.nan) for e in evals], dtype=float),
             "wall_time_s": _wall_time(run_dir / "progress.csv"),
             "finished": (run_dir / "trial.json").is_file(),
             "training": _training_episodes(run_dir / "progress.csv", k),
@@ -161,28 +165,41 @@ def _wall_time(progress_csv: Path) -> float | None:
     return float(row["wall_time_s"]) if row.get("wall_time_s") else None
 
 
-def curves(variant: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(steps, success per seed x step) on the evaluation steps every seed has reached."""
+def metric_of(variant: dict) -> str:
+    """"success" where the env reports it (any evaluation of any seed), else "return"."""
+    return "success" if any(np.isfinite(s["success"]).any() for s in variant["seeds"].values()) else "return"
+
+
+def curves(variant: dict, metric: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, the metric per seed x step: metric_of's unless given) on the evaluation steps
+    every seed has reached."""
+    metric = metric or metric_of(variant)
     seeds = variant["seeds"].values()
     common = sorted(set.intersection(*(set(s["steps"].tolist()) for s in seeds)))
     steps = np.array(common, dtype=int)
-    success = np.array([[s["success"][list(s["steps"]).index(x)] for x in common] for s in seeds])
-    return steps, success
+    values = np.array([[s[metric][list(s["steps"]).index(x)] for x in common] for s in seeds])
+    return steps, values
 
 
 def summarize(variants: dict) -> dict:
     summary = {}
     for name, variant in variants.items():
-        steps, success = curves(variant)
+        steps, values = curves(variant)
         entry = {"task": variant["task"], "variant": variant["variant"], "seeds": sorted(variant["seeds"]),
-                 "finished_seeds": sorted(k for k, s in variant["seeds"].items() if s["finished"])}
-        if steps.size:
-            mean, ci = mean_and_ci(success)
+                 "finished_seeds": sorted(k for k, s in variant["seeds"].items() if s["finished"]),
+                 "metric": metric_of(variant)}
+        if steps.size and entry["metric"] == "return":
+            mean, ci = mean_and_ci(values)
+            entry.update(steps=int(steps[-1]), budget=max(s["budget"] for s in variant["seeds"].values()),
+                         final_return_mean=float(mean[-1]), final_return_ci95=float(ci[-1]),
+                         final_return_per_seed=[float(v) for v in values[:, -1]])
+        elif steps.size:
+            mean, ci = mean_and_ci(values)
             entry.update(
                 steps=int(steps[-1]),
                 budget=max(s["budget"] for s in variant["seeds"].values()),
                 final_success_mean=float(mean[-1]), final_success_ci95=float(ci[-1]),
-                final_success_per_seed=[float(v) for v in success[:, -1]],
+                final_success_per_seed=[float(v) for v in values[:, -1]],
                 steps_to_threshold_of_mean=first_reach(steps, mean),
                 steps_to_threshold_per_seed=[first_reach(s["steps"], s["success"])
                                              for _, s in sorted(variant["seeds"].items())],
@@ -206,16 +223,19 @@ def summarize(variants: dict) -> dict:
 
 
 def markdown(summary: dict, title: str) -> str:
-    lines = [f"# {title}", "",
-             f"Final success: the last periodic deterministic evaluation during training; held out: each "
-             f"trial's last policy on the held-out episodes (`hpc-drake held-out`); both the mean over seeds "
-             f"+- the 95% t-interval. Steps to {THRESHOLD}: where the mean curve first reaches it, of the periodic "
-             f"evaluations and of the training episodes' success (sampled actions, in 1/{TRAINING_BINS} of the "
-             f"budget, bins after the warm-up).", "",
-             "| task | variant | seeds | steps / budget (50 ms) | final success | per seed | held out | per seed "
-             "| steps to 0.8 | wall time / trial | steps to 0.8 (training episodes) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for name, e in sorted(summary.items(), key=lambda kv: (kv[1]["task"], kv[0])):
+    returns = {name: e for name, e in summary.items() if e.get("metric") == "return"}
+    successes = {name: e for name, e in summary.items() if name not in returns}
+    lines = [f"# {title}", ""]
+    if successes:
+        lines += [f"Final success: the last periodic deterministic evaluation during training; held out: each "
+                  f"trial's last policy on the held-out episodes (`hpc-drake held-out`); both the mean over seeds "
+                  f"+- the 95% t-interval. Steps to {THRESHOLD}: where the mean curve first reaches it, of the "
+                  f"periodic evaluations and of the training episodes' success (sampled actions, in "
+                  f"1/{TRAINING_BINS} of the budget, bins after the warm-up).", "",
+                  "| task | variant | seeds | steps / budget (50 ms) | final success | per seed | held out | per seed "
+                  "| steps to 0.8 | wall time / trial | steps to 0.8 (training episodes) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, e in sorted(successes.items(), key=lambda kv: (kv[1]["task"], kv[0])):
         if "steps" not in e:
             lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} | - | - | - | - | - | - | - | - |")
             continue
@@ -228,6 +248,25 @@ def markdown(summary: dict, title: str) -> str:
             f"| {_held_out_cells(e)} "
             f"| {'not reached' if reach is None else reach} | {'-' if wall is None else f'{wall / 60:.0f} min'} "
             f"| {_training_reach_cell(e)} |")
+    if returns:
+        if successes:
+            lines.append("")
+        lines += ["Tasks without a success signal (the locomotion envs): the last periodic deterministic "
+                  "evaluation's mean return, the mean over seeds +- the 95% t-interval.", "",
+                  "| task | variant | seeds | env steps / budget | final return | per seed | wall time / trial |",
+                  "|---|---|---|---|---|---|---|"]
+        for name, e in sorted(returns.items(), key=lambda kv: (kv[1]["task"], kv[0])):
+            if "steps" not in e:
+                lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} | - | - | - | - |")
+                continue
+            wall = e["wall_time_s_mean"]
+            n = len(e["final_return_per_seed"])
+            final = (f"{e['final_return_mean']:.0f} +- {e['final_return_ci95']:.0f}" if n > 1
+                     else f"{e['final_return_mean']:.0f} (one seed, no interval)")
+            lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} ({len(e['finished_seeds'])} finished) "
+                         f"| {e['steps']} / {e['budget']} | {final} "
+                         f"| {', '.join(f'{v:.0f}' for v in e['final_return_per_seed'])} "
+                         f"| {'-' if wall is None else f'{wall / 60:.0f} min'} |")
     return "\n".join(lines) + "\n"
 
 
@@ -266,20 +305,29 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
     rows = 2 if any(steps.size for steps, _ in training.values()) else 1
     fig, axes = plt.subplots(rows, len(tasks), figsize=(5 * len(tasks), 3.8 * rows), squeeze=False)
     for ax, task in zip(axes[0], tasks):
+        metric = "success"  # a task's variants share its env, so its metric
         for name, variant in sorted(variants.items()):
             if variant["task"] != task:
                 continue
-            steps, success = curves(variant)
+            metric = metric_of(variant)
+            steps, values = curves(variant, metric)
             if not steps.size:
                 continue
-            mean, ci = mean_and_ci(success)
-            (line,) = ax.plot(steps, mean, label=f"{variant['variant']} ({_seeds_label(success.shape[0])})")
-            ax.fill_between(steps, np.clip(mean - ci, 0, 1), np.clip(mean + ci, 0, 1),
-                            color=line.get_color(), alpha=0.2, lw=0)
+            mean, ci = mean_and_ci(values)
+            low, high = mean - ci, mean + ci
+            if metric == "success":
+                low, high = np.clip(low, 0, 1), np.clip(high, 0, 1)
+            (line,) = ax.plot(steps, mean, label=f"{variant['variant']} ({_seeds_label(values.shape[0])})")
+            ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.2, lw=0)
         ax.set_title(task)
-        ax.set_xlabel("policy steps (50 ms)")
-        ax.set_ylabel("success rate (deterministic evaluation)")
-        ax.set_ylim(-0.05, 1.05)
+        if metric == "return":  # the locomotion envs: their own env steps, a return without bounds
+            ax.set_xlabel("env steps")
+            ax.set_ylabel("mean return (deterministic evaluation)")
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))  # 1e5-1e6 steps: labels overlap otherwise
+        else:
+            ax.set_xlabel("policy steps (50 ms)")
+            ax.set_ylabel("success rate (deterministic evaluation)")
+            ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
     for ax, task in zip(axes[1] if rows == 2 else [], tasks):
