@@ -1,11 +1,12 @@
 """One episode as a grid of rendered frames (`hpc-drake evaluate CHECKPOINT --frames PNG`).
 
 Any env made with render_mode='rgb_array' (the arm's tasks, the humanoid, the walker, the
-half-cheetah) is run for one episode under a policy, and env.render() is kept every `every`
-seconds of simulated time (a whole number of env steps: the env's `policy_period`, or
-1 / metadata['render_fps']), up to MAX_FRAMES (the first ones: the episode's length is not known while it runs). The frames
-are laid out MAX_COLUMNS to a row, each labelled with its time, so a gait or a grasp can be
-read off one image.
+half-cheetah) is run for one episode under a policy (`FrameRecorder`, a wrapper, under any
+loop; `record_frames`, its own), and env.render() is kept every `every` seconds of simulated
+time (a whole number of env steps: the env's `policy_period`, or 1 / metadata['render_fps']),
+up to MAX_FRAMES (the first ones: the episode's length is not known while it runs). The
+frames are laid out MAX_COLUMNS to a row, each labelled with its time, so a gait or a grasp
+can be read off one image.
 
 Several policies side by side, a row each (their episode 0, the first frames), e.g. the
 gaits a jog is composed from against the jog:
@@ -29,7 +30,7 @@ MAX_COLUMNS = 8
 
 @dataclass
 class RecordedFrames:
-    """One episode as `record_frames` ran it."""
+    """One episode as a FrameRecorder saw it."""
 
     times: list[float]  # s, of each frame
     images: list[np.ndarray]  # (H, W, 3) uint8 each

@@ -109,3 +109,15 @@ def test_frame_rows_bad_input_is_one_line(tmp_path, capsys, argv, match):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and match in err, err
     assert not out.exists()
+
+
+def test_the_recorder_wraps_any_loop_and_says_when_nothing_was_recorded(envs):
+    env = envs(WALK, render_mode="rgb_array")
+    recorder = frames.FrameRecorder(env, every=0.1)
+    with pytest.raises(ValueError, match="reset the FrameRecorder first"):
+        recorder.recorded()
+    recorder.reset(seed=0)
+    for _ in range(25):  # a loop of the caller's own: two intervals of 12 steps, then one step
+        recorder.step(np.zeros(6))
+    recorded = recorder.recorded()
+    assert recorded.steps == 25 and len(recorded.images) == 3 and recorded.mean_x_velocity is not None
