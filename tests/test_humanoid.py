@@ -333,6 +333,19 @@ def test_bad_episode_length_gives_a_one_line_error(bad):
     assert "\n" not in str(error.value)
 
 
+def test_the_tracking_camera_looks_at_its_point_from_the_left():
+    """Eye 3 m to the left (-y) at 1.6 m, looking at (x, y, 0.8): the camera's +z (its view
+    axis) is (0, 3, -0.8) normalised, its +x (image right) world +x, its +y (image down) below."""
+    from hpc_drake.humanoid.camera import TrackingCamera
+
+    pose = TrackingCamera(distance=3.0, eye_height=1.6, target_height=0.8).pose((2.0, 1.0))
+    np.testing.assert_allclose(pose.translation(), [2.0, -2.0, 1.6])
+    R = pose.rotation().matrix()
+    np.testing.assert_allclose(R[:, 2], np.array([0.0, 3.0, -0.8]) / np.hypot(3.0, 0.8), atol=1e-12)
+    np.testing.assert_allclose(R[:, 0], [1.0, 0.0, 0.0], atol=1e-12)
+    assert R[2, 1] < 0  # image down is world down
+
+
 def test_render_follows_the_humanoid():
     def move_forward(env, dx):
         plant, torso = env.humanoid.plant, env.humanoid.torso  # the floating base
