@@ -240,13 +240,12 @@ def markdown(summary: dict, title: str) -> str:
             lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} | - | - | - | - | - | - | - | - |")
             continue
         reach = e["steps_to_threshold_of_mean"]
-        wall = e["wall_time_s_mean"]
         lines.append(
             f"| {e['task']} | {e['variant']} | {len(e['seeds'])} ({len(e['finished_seeds'])} finished) | {e['steps']} / {e['budget']} "
             f"| {_mean_cell(e['final_success_mean'], e['final_success_ci95'], len(e['final_success_per_seed']))} "
             f"| {', '.join(f'{v:.2f}' for v in e['final_success_per_seed'])} "
             f"| {_held_out_cells(e)} "
-            f"| {'not reached' if reach is None else reach} | {'-' if wall is None else f'{wall / 60:.0f} min'} "
+            f"| {'not reached' if reach is None else reach} | {_wall_cell(e['wall_time_s_mean'])} "
             f"| {_training_reach_cell(e)} |")
     if returns:
         if successes:
@@ -259,14 +258,11 @@ def markdown(summary: dict, title: str) -> str:
             if "steps" not in e:
                 lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} | - | - | - | - |")
                 continue
-            wall = e["wall_time_s_mean"]
-            n = len(e["final_return_per_seed"])
-            final = (f"{e['final_return_mean']:.0f} +- {e['final_return_ci95']:.0f}" if n > 1
-                     else f"{e['final_return_mean']:.0f} (one seed, no interval)")
+            per_seed = e["final_return_per_seed"]
+            final = _mean_cell(e["final_return_mean"], e["final_return_ci95"], len(per_seed), digits=0)
             lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} ({len(e['finished_seeds'])} finished) "
-                         f"| {e['steps']} / {e['budget']} | {final} "
-                         f"| {', '.join(f'{v:.0f}' for v in e['final_return_per_seed'])} "
-                         f"| {'-' if wall is None else f'{wall / 60:.0f} min'} |")
+                         f"| {e['steps']} / {e['budget']} | {final} | {', '.join(f'{v:.0f}' for v in per_seed)} "
+                         f"| {_wall_cell(e['wall_time_s_mean'])} |")
     return "\n".join(lines) + "\n"
 
 
@@ -285,9 +281,13 @@ def _held_out_cells(e: dict) -> str:
     return f"{cell} | {per_seed}"
 
 
-def _mean_cell(mean: float, ci95: float, seeds: int) -> str:
+def _mean_cell(mean: float, ci95: float, seeds: int, digits: int = 2) -> str:
     """"mean +- half-width"; one seed has no interval (mean_and_ci's 0 is not a measured spread)."""
-    return f"{mean:.2f} +- {ci95:.2f}" if seeds > 1 else f"{mean:.2f} (one seed, no interval)"
+    return f"{mean:.{digits}f} +- {ci95:.{digits}f}" if seeds > 1 else f"{mean:.{digits}f} (one seed, no interval)"
+
+
+def _wall_cell(wall: float | None) -> str:
+    return "-" if wall is None else f"{wall / 60:.0f} min"
 
 
 def _seeds_label(n: int) -> str:
