@@ -101,59 +101,51 @@ def record_frames(env, policy, seed: int, every: float, max_frames: int = MAX_FR
     return recorder.recorded()
 
 
+def _show(axes, times, images) -> None:
+    """Each image on an axis of its own, titled with its time; the axes left over stay blank."""
+    for ax in axes:
+        ax.axis("off")
+    for ax, t, image in zip(axes, times, images):
+        ax.imshow(image)
+        ax.set_title(f"{t:.2f} s", fontsize=8)
+
+
 def save_frames(recorded: RecordedFrames, path, title: str, columns: int = MAX_COLUMNS) -> None:
     """The frames in rows of `columns`, each titled with its time; `title` over them."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hpc_drake.rl.publish import save_figure
+    from hpc_drake.rl.publish import pyplot, save_figure
 
     n = len(recorded.images)
     cols = min(columns, n)
     rows = math.ceil(n / cols)
     height, width = recorded.images[0].shape[:2]
     panel = 2.0  # inches a frame's width
-    fig, axes = plt.subplots(rows, cols, figsize=(panel * cols, panel * height / width * rows + 0.5),
-                             squeeze=False, layout="constrained")
-    for ax in axes.flat:
-        ax.axis("off")
-    for ax, t, image in zip(axes.flat, recorded.times, recorded.images):
-        ax.imshow(image)
-        ax.set_title(f"{t:.2f} s", fontsize=8)
+    fig, axes = pyplot().subplots(rows, cols, figsize=(panel * cols, panel * height / width * rows + 0.5),
+                                   squeeze=False, layout="constrained")
+    _show(axes.flat, recorded.times, recorded.images)
     fig.suptitle(title, fontsize=10)
     save_figure(fig, Path(path))
 
 
 def save_frame_rows(rows: list[tuple[str, RecordedFrames]], path, columns: int = MAX_COLUMNS) -> None:
     """One row per (label, recorded episode): its first `columns` frames, the label over them."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from hpc_drake.rl.publish import save_figure
+    from hpc_drake.rl.publish import pyplot, save_figure
 
     cols = min(columns, max(len(r.images) for _, r in rows))
     height, width = rows[0][1].images[0].shape[:2]
     panel = 2.0
-    fig = plt.figure(figsize=(panel * cols, (panel * height / width + 0.45) * len(rows)), layout="constrained")
+    fig = pyplot().figure(figsize=(panel * cols, (panel * height / width + 0.45) * len(rows)), layout="constrained")
     for subfig, (label, recorded) in zip(np.atleast_1d(fig.subfigures(len(rows), 1)), rows):
-        axes = subfig.subplots(1, cols, squeeze=False)[0]
-        for ax in axes:
-            ax.axis("off")
-        for ax, t, image in zip(axes, recorded.times, recorded.images):
-            ax.imshow(image)
-            ax.set_title(f"{t:.2f} s", fontsize=8)
+        _show(subfig.subplots(1, cols, squeeze=False)[0], recorded.times, recorded.images)
         subfig.suptitle(label, fontsize=10, x=0.01, ha="left")
     save_figure(fig, Path(path))
 
 
 def episode_label(name: str, recorded: RecordedFrames) -> str:
-    """'name: 1.54 m/s, return 2217.6 over 1000 steps (time limit)'."""
-    success = recorded.info.get("is_success")
-    outcome = {True: "success", False: "failure"}.get(success, "time limit" if recorded.truncated else "ended")
+    """'name: 1.54 m/s, return 2217.6 over 1000 steps (time limit)': the outcome as the
+    evaluations count it (rl.evaluate.episode_outcome)."""
+    from hpc_drake.rl.evaluate import episode_outcome
+
+    outcome = episode_outcome(recorded.info, recorded.truncated)
     speed = "" if recorded.mean_x_velocity is None else f"{recorded.mean_x_velocity:.2f} m/s, "
     return f"{name}: {speed}return {recorded.episode_return:.1f} over {recorded.steps} steps ({outcome})"
 
@@ -162,8 +154,7 @@ def main(argv=None) -> int:
     import argparse
     import sys
 
-    from hpc_drake.rl.envutil import ActionMap, policy_fn
-    from hpc_drake.rl.evaluate import check_writable, load_checkpoint_and_env
+    from hpc_drake.rl.evaluate import check_writable, checkpoint_policy, load_checkpoint_and_env
 
     parser = argparse.ArgumentParser(prog="python -m hpc_drake.frames", description=__doc__.splitlines()[0])
     parser.add_argument("checkpoints", nargs="+", metavar="CHECKPOINT", help="policy directories, a row each")
@@ -183,10 +174,9 @@ def main(argv=None) -> int:
         return 2
     rows = []
     for directory, (module, metadata, env) in zip(args.checkpoints, loaded):
-        kind = metadata["kind"]
         try:
-            recorded = record_frames(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), args.seed,
-                                     args.every, max_frames=args.columns)
+            recorded = record_frames(env, checkpoint_policy(module, metadata, env), args.seed, args.every,
+                                     max_frames=args.columns)
         finally:
             env.close()
         rows.append((episode_label(f"{metadata['task']} ({directory})", recorded), recorded))

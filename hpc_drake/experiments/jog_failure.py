@@ -38,9 +38,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hpc_drake.rl.evaluate import (check_episodes_and_seed, check_writable, load_checkpoint_and_env,
-                                   platform_record, speed_summary, write_json)
-from hpc_drake.rl.envutil import ActionMap, make_env, policy_fn
+from hpc_drake.rl.evaluate import (check_episodes_and_seed, check_writable, checkpoint_policy,
+                                   load_checkpoint_and_env, platform_record, speed_summary, write_json)
+from hpc_drake.rl.envutil import make_env
+from hpc_drake.rl.publish import pyplot, save_figure
 
 DEFAULT_ENV = "hpc_drake/CheetahJog-v0"
 DEFAULT_SEED = 100_000  # held out: publish's evaluation seeds
@@ -158,21 +159,10 @@ def moving_average(x: np.ndarray, n: int) -> np.ndarray:
 
 
 # ---- figures ---------------------------------------------------------------------------------------
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_speed_vs_weight(result: dict, path: Path) -> None:
-    from hpc_drake.rl.publish import save_figure
-
     targets = result["targets"]
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, (ax, share_ax, fall_ax) = plt.subplots(3, 1, sharex=True, figsize=(7, 7.6), height_ratios=(2.2, 1, 0.8))
     sweep = result["speed_vs_weight"]
     w = np.array([row["w_run"] for row in sweep])
@@ -214,9 +204,7 @@ def plot_speed_vs_weight(result: dict, path: Path) -> None:
 def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -> None:
     """Speed (moving average) against time of each meta-policy's first episode and the flat
     jog's, then each meta-policy's weight on the running primitive."""
-    from hpc_drake.rl.publish import save_figure
-
-    plt = _pyplot()
+    plt = pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
     n = max(1, int(round(SMOOTHING_S / period)))
     for i, (name, run) in enumerate(episodes.items()):
@@ -251,9 +239,7 @@ def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -
 
 
 def plot_joint_velocities(samples: dict[str, np.ndarray], names: list[str], overlaps: dict, path: Path) -> None:
-    from hpc_drake.rl.publish import save_figure
-
-    plt = _pyplot()
+    plt = pyplot()
     cols = 3
     rows = int(np.ceil(len(names) / cols))
     # constrained: tight_layout leaves the suptitle too little room over six rows (the humanoid's 17 joints)
@@ -345,9 +331,7 @@ def render_gaits(env_id: str, checkpoints: dict, seed: int, path: Path, every: f
     for label, directory in checkpoints.items():
         module, metadata, env = load_checkpoint_and_env(directory, "rgb_array")
         try:
-            kind = metadata["kind"]
-            policy = policy_fn(module, kind, ActionMap(env.action_space, kind))
-            rows.append((label, record_frames(env, policy, seed, every, MAX_COLUMNS)))
+            rows.append((label, record_frames(env, checkpoint_policy(module, metadata, env), seed, every, MAX_COLUMNS)))
         finally:
             env.close()
     save_frame_rows([(episode_label(label, recorded), recorded) for label, recorded in rows], path)
@@ -356,9 +340,8 @@ def render_gaits(env_id: str, checkpoints: dict, seed: int, path: Path, every: f
 def _run_checkpoint(directory, episodes: int, seed: int) -> dict:
     module, metadata, env = load_checkpoint_and_env(directory)
     try:
-        kind = metadata["kind"]  # load_policy's metadata is a dict
         columns, _ = joint_velocity_columns(env)
-        return run_episodes(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), episodes, seed, columns)
+        return run_episodes(env, checkpoint_policy(module, metadata, env), episodes, seed, columns)
     finally:
         env.close()
 
@@ -455,8 +438,8 @@ def main(argv=None) -> int:
     overlaps = result.get("joint_velocity_overlap_with_flat_jog", {})
     if overlaps:
         plot_joint_velocities(samples, result["joints"], overlaps, out / "joint_velocities.png")
-    gaits = {f"meta-policy {result['best_meta']}": dict(zip(map(_run_name, args.meta), args.meta))[result["best_meta"]]
-             } if result["best_meta"] else {}
+    best = result["best_meta"]
+    gaits = {f"meta-policy {best}": result["meta"][best]["checkpoint"]} if best else {}
     if args.flat:
         gaits["flat SAC jog"] = args.flat
     render_gaits(args.env, gaits, args.seed, out / "gaits.png")

@@ -168,6 +168,12 @@ def load_checkpoint_and_env(directory, render_mode: str | None = None):
     return module, metadata, env
 
 
+def checkpoint_policy(module, metadata, env):
+    """The deterministic obs -> env action of a checkpoint load_checkpoint_and_env loaded."""
+    kind = _meta(metadata, "kind")
+    return policy_fn(module, kind, ActionMap(env.action_space, kind))
+
+
 def _auxiliary_env_kwargs(directory, metadata: dict, env_kwargs: dict) -> dict:
     """A meta-policy with an auxiliary primitive (rl/composed_sac.py) was trained in flat mode
     on the composed action; deployed, it is the env in meta mode over its policy tree (the
@@ -202,8 +208,7 @@ def _check_policy_fits_env(directory, metadata, env, env_id: str) -> None:
 def run_checkpoint(directory, module, metadata, env, episodes: int, seed: int, on_episode=None) -> dict:
     kind = _meta(metadata, "kind")
     env_id = _meta(metadata, "extra")["env_id"]
-    result = evaluate_policy(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), episodes, seed,
-                             on_episode)
+    result = evaluate_policy(env, checkpoint_policy(module, metadata, env), episodes, seed, on_episode)
     return {"checkpoint": str(directory), "env_id": env_id, "kind": kind, **result, "platform": platform_record()}
 
 
@@ -345,8 +350,7 @@ def _plot_first_episode(directory, module, metadata, env, seed: int, panels, pat
     """Episode 0 (deterministic: the same episode as the evaluation's first), its weights plotted."""
     from hpc_drake.weights_plot import plot_weight_panels, record_episode
 
-    kind = _meta(metadata, "kind")
-    episode = record_episode(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, panels)
+    episode = record_episode(env, checkpoint_policy(module, metadata, env), seed, panels)
     weights = episode.weights
     if "auxiliary" in metadata:  # when the auxiliary sets its dims: its share of eq. (2)'s precision
         from hpc_drake.weights_plot import precision_shares
@@ -366,10 +370,8 @@ def _render_first_episode(module, metadata, env, seed: int, every: float, path) 
     """Episode 0 (the evaluation's first) rendered every `every` s (hpc_drake.frames)."""
     from hpc_drake.frames import MAX_FRAMES, record_frames, save_frames
 
-    kind = _meta(metadata, "kind")
-    recorded = record_frames(env, policy_fn(module, kind, ActionMap(env.action_space, kind)), seed, every)
-    success = recorded.info.get("is_success")
-    outcome = {True: "success", False: "failure"}.get(success, "time limit" if recorded.truncated else "ended")
+    recorded = record_frames(env, checkpoint_policy(module, metadata, env), seed, every)
+    outcome = episode_outcome(recorded.info, recorded.truncated)
     cut = len(recorded.images) == MAX_FRAMES  # (possibly) more of the episode than was shown
     save_frames(recorded, path, f"{_meta(metadata, 'task')}, the episode of seed {seed}: {outcome}, {recorded.steps} "
                 f"steps, return {recorded.episode_return:.1f}; a frame every {every:g} s"

@@ -97,6 +97,16 @@ def plot_curve(csv_path: Path, png_path: Path, title: str, window: int = 20) -> 
     save_figure(fig, png_path)
 
 
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (files only, no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def save_figure(fig, png_path: Path) -> None:
     """Lay out (tight, unless the figure has a layout engine of its own), write to a temporary
     sibling, rename over png_path, close the figure."""
