@@ -19,6 +19,8 @@ ENV_IDS = {
     "hpc_drake/PickingYawed-v0": "picking_yawed",  # picking with the box yawed +-45 deg (tasks.picking_yawed)
     "hpc_drake/PlacingYawed-v0": "placing_yawed",  # placing at a destination yawed +-45 deg (tasks.placing_yawed)
     "hpc_drake/PlacingBin-v0": "placing_bin",  # placing into a bin whose walls reaching runs into (tasks.placing_bin)
+    # placing over reaching and grasping, without a releasing skill (tasks.placing_without_releasing)
+    "hpc_drake/PlacingWithoutReleasing-v0": "placing_without_releasing",
 }
 TASK_ENV_IDS = {task: env_id for env_id, task in ENV_IDS.items()}
 

@@ -19,6 +19,7 @@ def make_task(name: str, **kwargs):
     from hpc_drake.tasks.picking_yawed import PickingYawedTask
     from hpc_drake.tasks.placing import PlacingTask
     from hpc_drake.tasks.placing_bin import PlacingBinTask
+    from hpc_drake.tasks.placing_without_releasing import PlacingWithoutReleasingTask
     from hpc_drake.tasks.placing_yawed import PlacingYawedTask
     from hpc_drake.tasks.reaching import ReachingTask
     from hpc_drake.tasks.releasing import ReleasingTask
@@ -26,6 +27,7 @@ def make_task(name: str, **kwargs):
     classes = {"reaching": ReachingTask, "grasping": GraspingTask, "releasing": ReleasingTask,
                "picking": PickingTask, "placing": PlacingTask, "pick_and_place": PickAndPlaceTask,
                "pick_and_place_level1": PickAndPlaceLevel1Task, "picking_yawed": PickingYawedTask,
-               "placing_yawed": PlacingYawedTask, "placing_bin": PlacingBinTask}
+               "placing_yawed": PlacingYawedTask, "placing_bin": PlacingBinTask,
+               "placing_without_releasing": PlacingWithoutReleasingTask}
     get_task(name)  # a clear error for an unknown name
     return classes[name](**kwargs)

@@ -1,0 +1,108 @@
+"""HPC with the fixed primitives alone on placing_without_releasing (placing over reaching and
+grasping): do they fall short, and is letting go all they miss?
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fixed_weights_without_releasing.py [--episodes 100]
+        [--oracle-release] [--json-dir training/eval]
+
+Constant weights over the shipped reaching and grasping (all reaching, all grasping, half and
+half) on hpc_drake/PlacingWithoutReleasing-v0 in meta mode, deterministic, on the held-out
+seeds 100000.., written as fixed_weights_placing_without_releasing.json.
+
+--oracle-release asks whether letting go is all they miss: beside each constant weighting
+(scaled by 1 - w) a scripted auxiliary over the gripper alone (AuxiliaryLeaf over "gripper",
+weight w for each w in ORACLE_WEIGHTS) opens the hand as fast as the action allows once the box
+is over the destination (within ORACLE_XY in xy), low (its centre within ORACLE_HEIGHT of its
+resting height) and slow (below ORACLE_SPEED), with std ORACLE_STD; elsewhere its std is
+FREE_STD and its mean 0, so it adds nothing. Written as
+fixed_weights_placing_without_releasing_oracle_release.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+import hpc_drake  # noqa: E402,F401
+from hpc_drake.rl.evaluate import evaluate_policy, platform_record, write_json  # noqa: E402
+from hpc_drake.rl.publish import DEFAULT_SEED  # noqa: E402
+from hpc_drake.robot import scene  # noqa: E402
+from hpc_drake.tasks.spec import get_task  # noqa: E402
+
+TASK = "placing_without_releasing"
+ENV_ID = "hpc_drake/PlacingWithoutReleasing-v0"
+ORACLE_WEIGHTS = (0.05, 0.5)
+ORACLE_STD, FREE_STD = 0.01, 1e3
+ORACLE_XY, ORACLE_HEIGHT = 0.025, 0.06  # m, m
+CONSTANT = {"all reaching": (1.0, 0.0), "all grasping": (0.0, 1.0), "half and half": (0.5, 0.5)}
+
+
+def over_destination(obs) -> bool:
+    """The box within ORACLE_XY of the destination in xy, its centre within ORACLE_HEIGHT of
+    its resting height. (The observation has no box velocity; the speed check is the env's
+    snapshot's, see oracle_release_tree.)"""
+    slices = get_task(TASK).feature_slices
+    box, destination = np.asarray(obs)[slices["object_position"]], np.asarray(obs)[slices["destination"]]
+    return bool(np.linalg.norm(box[:2] - destination[:2]) < ORACLE_XY
+                and box[2] - scene.BOX_REST_Z < ORACLE_HEIGHT)
+
+
+def oracle_release_tree():
+    """The shipped reaching and grasping, the weights from outside, and the scripted release."""
+    from dataclasses import replace
+
+    from hpc_drake.hierarchy import tree_from_sources
+    from hpc_drake.systems.tree import AuxiliaryLeaf
+
+    def release(obs):
+        if over_destination(obs):
+            return np.array([-np.arctanh(0.99)]), np.array([ORACLE_STD])
+        return np.array([0.0]), np.array([FREE_STD])
+
+    node = tree_from_sources(TASK, None, "input")
+    return replace(node, auxiliary=AuxiliaryLeaf(TASK, release, "scripted", action_names=("gripper",)))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--oracle-release", action="store_true", help="beside a scripted auxiliary that lets go")
+    parser.add_argument("--json-dir", help="write the result there")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    found = {name: (lambda obs, w=np.array(w): w) for name, w in CONSTANT.items()}
+    if args.oracle_release:
+        found = {f"{name}, release at {a}": (lambda obs, w=np.array(w), a=a: np.append((1 - a) * w, a))
+                 for name, w in CONSTANT.items() for a in ORACLE_WEIGHTS}
+    env = gym.make(ENV_ID, mode="meta", deterministic=True,
+                   **({"primitives": oracle_release_tree()} if args.oracle_release else {}))
+    results = {}
+    for name, policy in found.items():
+        result = evaluate_policy(env, policy, args.episodes, DEFAULT_SEED)
+        result = {k: v for k, v in result.items() if k != "returns"}
+        print(f"{TASK} {name:34s} success {result['success_rate']:.2f}  mean return {result['mean_return']:7.1f}  "
+              f"mean length {result['mean_length']:6.1f}  outcomes {result.get('outcomes')}", flush=True)
+        results[name] = result
+    env.close()
+    if args.json_dir:
+        name_file = f"fixed_weights_{TASK}" + ("_oracle_release" if args.oracle_release else "")
+        primitives = "the shipped reaching and grasping (training/checkpoints/)"
+        if args.oracle_release:
+            primitives += (f", and a scripted auxiliary over the gripper (std {ORACLE_STD} over the destination, "
+                           f"{FREE_STD} elsewhere) opening the hand")
+        write_json(Path(args.json_dir) / f"{name_file}.json", {
+            "task": TASK, "env_id": ENV_ID, "episodes": args.episodes, "seed": DEFAULT_SEED,
+            "primitives": primitives,
+            "command": f"benchmarks/fixed_weights_without_releasing.py --episodes {args.episodes} "
+                       f"--json-dir {args.json_dir}" + (" --oracle-release" if args.oracle_release else ""),
+            "results": results, "platform": platform_record()})
+
+
+if __name__ == "__main__":
+    main()
