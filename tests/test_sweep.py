@@ -375,6 +375,13 @@ def test_plot_merges_sweeps_and_refuses_unequal_budgets(tmp_path):
     _fake_trial(tmp_path / "d", "hpc", {}, 10000, [5000, 10000])
     with pytest.raises(ValueError, match="Picking/hpc is in both"):
         sweep_plot.read_sweeps([tmp_path / "a", tmp_path / "d"])
+    # one variant taken from another sweep: the name clash and the unequal budget are left out
+    kept = sweep_plot.plot_sweep([tmp_path / "b", tmp_path / "d", tmp_path / "c"], tmp_path / "kept",
+                                 copy_trials=True, keep=["mcp", "hpc"])
+    assert sorted(kept) == ["Picking/hpc", "Picking/mcp"]
+    assert not (tmp_path / "kept" / "c").exists() and (tmp_path / "kept" / "d" / "hpc" / "seed_0").is_dir()
+    with pytest.raises(ValueError, match=r"variants \['binary'\] are in none of the sweeps"):
+        sweep_plot.read_sweeps([tmp_path / "a"], keep=["hpc", "binary"])
 
 
 @pytest.mark.parametrize("path", sorted(Path(__file__).parents[1].glob("training/sweeps/*.toml")), ids=lambda p: p.stem)

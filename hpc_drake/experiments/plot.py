@@ -351,17 +351,24 @@ def plot(variants: dict, png_path: Path, title: str) -> None:
     save_figure(fig, png_path)
 
 
-def read_sweeps(sweep_dirs) -> dict:
-    """The variants of several sweeps, merged (a panel may take trials from sweeps run apart).
+def read_sweeps(sweep_dirs, keep=None) -> dict:
+    """The variants of several sweeps, merged (a panel may take trials from sweeps run apart);
+    with `keep`, only the variants of those names (e.g. one baseline from another figure's sweep).
 
     Every task panel must compare equal budgets, and a variant name must be unique in its panel."""
-    variants, origin = {}, {}
+    variants, origin, found = {}, {}, set()
     for sweep_dir in sweep_dirs:
         for name, variant in read_sweep(sweep_dir).items():
+            found.add(variant["variant"])
+            if keep is not None and variant["variant"] not in keep:
+                continue
             if name in variants:
                 raise ValueError(f"{name} is in both {origin[name]} and {sweep_dir}; "
                                  "rename the variant in one of the sweep files")
             variants[name], origin[name] = variant, sweep_dir
+    missing = sorted(set(keep or ()) - found)
+    if missing:
+        raise ValueError(f"variants {missing} are in none of the sweeps (they have {sorted(found)})")
     budgets: dict[str, dict[str, int]] = {}
     for name, variant in variants.items():
         for budget in {s["budget"] for s in variant["seeds"].values()}:
@@ -372,11 +379,13 @@ def read_sweeps(sweep_dirs) -> dict:
     return variants
 
 
-def plot_sweep(sweep_dirs, out_dir=None, copy_trials: bool = False, title: str | None = None) -> dict:
-    """Plot and summarise one or more sweep dirs into out_dir (default: the first sweep dir)."""
+def plot_sweep(sweep_dirs, out_dir=None, copy_trials: bool = False, title: str | None = None,
+               keep=None) -> dict:
+    """Plot and summarise one or more sweep dirs into out_dir (default: the first sweep dir);
+    `keep`: only the variants of those names (read_sweeps), whose trials alone are copied."""
     sweep_dirs = [Path(d) for d in ([sweep_dirs] if isinstance(sweep_dirs, (str, Path)) else sweep_dirs)]
     out_dir = Path(out_dir) if out_dir else sweep_dirs[0]
-    variants = read_sweeps(sweep_dirs)
+    variants = read_sweeps(sweep_dirs, keep)
     title = title or out_dir.resolve().name
     summary = summarize(variants)
     plot(variants, out_dir / "plot.png", title)
@@ -386,6 +395,8 @@ def plot_sweep(sweep_dirs, out_dir=None, copy_trials: bool = False, title: str |
         if not copy_trials or out_dir.resolve() == sweep_dir.resolve():
             continue
         for run_dir in sorted(sweep_dir.glob("*/seed_*")):
+            if keep is not None and run_dir.parent.name not in keep:
+                continue
             target = out_dir / sweep_dir.resolve().name / run_dir.parent.name / run_dir.name
             target.mkdir(parents=True, exist_ok=True)
             for name in TRIAL_FILES:
@@ -403,11 +414,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--title", help="the figure's title (default: the out dir's name)")
     parser.add_argument("--copy-trials", action="store_true",
                         help="also copy each trial's curve, evaluations and config to OUT")
+    parser.add_argument("--variants", nargs="+", metavar="NAME",
+                        help="only these variants (default: every variant of every SWEEP_DIR)")
 
 
 def run(args) -> int:
     try:
-        summary = plot_sweep(args.sweep_dirs, args.out, args.copy_trials, args.title)
+        summary = plot_sweep(args.sweep_dirs, args.out, args.copy_trials, args.title, args.variants)
     except (ValueError, FileNotFoundError) as e:
         print(f"hpc-drake plot: error: {e}", file=sys.stderr)
         return 2
