@@ -103,6 +103,7 @@ def record_frames(env, policy, seed: int, every: float, max_frames: int = MAX_FR
 
 def _show(axes, times, images) -> None:
     """Each image on an axis of its own, titled with its time; the axes left over stay blank."""
+    axes = list(axes)  # an array's .flat is an iterator: the second loop would find it spent
     for ax in axes:
         ax.axis("off")
     for ax, t, image in zip(axes, times, images):

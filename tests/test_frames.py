@@ -55,14 +55,31 @@ def test_frames_are_taken_every_interval_up_to_the_cap(envs):
         np.testing.assert_array_equal(a, b)  # the same episode, the same frames
 
 
-def test_save_frames_lays_out_rows(tmp_path):
-    """Five frames in rows of two: three rows, so a figure taller than it is wide."""
-    images = [np.full((48, 48, 3), 40 * k, np.uint8) for k in range(5)]
+def _red_share(path) -> float:
+    rgb = plt.imread(path)[..., :3]
+    return float(np.mean((rgb[..., 0] > 0.9) & (rgb[..., 1] < 0.1) & (rgb[..., 2] < 0.1)))
+
+
+@pytest.mark.parametrize("columns", [2, 8])
+def test_save_frames_lays_out_rows_and_draws_every_frame(tmp_path, columns):
+    """Five red frames in rows of `columns`: with two, three rows (a figure taller than it is
+    wide); in either layout the frames cover a good part of the figure (a grid whose axes were
+    laid out but never drawn on is white but for its titles)."""
+    images = [np.tile(np.array([255, 0, 0], np.uint8), (48, 48, 1)) for _ in range(5)]
     recorded = frames.RecordedFrames([0.5 * k for k in range(5)], images, 10, 0.0, {}, False)
     path = tmp_path / "f.png"
-    frames.save_frames(recorded, path, "five", columns=2)
+    frames.save_frames(recorded, path, "five", columns=columns)
     height, width = plt.imread(path).shape[:2]
-    assert height > 1.2 * width
+    assert (height > 1.2 * width) if columns == 2 else (width > 3 * height)
+    assert _red_share(path) > 0.25
+
+
+def test_save_frame_rows_draws_every_frame(tmp_path):
+    red = frames.RecordedFrames([0.0, 0.5], [np.tile(np.array([255, 0, 0], np.uint8), (48, 48, 1))] * 2,
+                                10, 0.0, {}, False)
+    path = tmp_path / "rows.png"
+    frames.save_frame_rows([("a", red), ("b", red)], path)
+    assert _red_share(path) > 0.25
 
 
 def test_evaluate_renders_episode_0(tmp_path):
