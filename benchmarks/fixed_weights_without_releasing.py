@@ -2,19 +2,26 @@
 grasping): do they fall short, and is letting go all they miss?
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fixed_weights_without_releasing.py [--episodes 100]
-        [--oracle-release] [--json-dir training/eval]
+        [--oracle-release] [--grasping-heights] [--json-dir training/eval]
 
 Constant weights over the shipped reaching and grasping (all reaching, all grasping, half and
-half) on hpc_drake/PlacingWithoutReleasing-v0 in meta mode, deterministic, on the held-out
-seeds 100000.., written as fixed_weights_placing_without_releasing.json.
+half), and a switch from all reaching to all grasping while the box is over the destination
+(over_destination: grasping, given a box held low, opens the hand to grasp it again), on
+hpc_drake/PlacingWithoutReleasing-v0 in meta mode, deterministic, on the held-out seeds
+100000.., written as fixed_weights_placing_without_releasing.json.
 
 --oracle-release asks whether letting go is all they miss: beside each constant weighting
 (scaled by 1 - w) a scripted auxiliary over the gripper alone (AuxiliaryLeaf over "gripper",
 weight w for each w in ORACLE_WEIGHTS) opens the hand as fast as the action allows once the box
-is over the destination (within ORACLE_XY in xy), low (its centre within ORACLE_HEIGHT of its
-resting height) and slow (below ORACLE_SPEED), with std ORACLE_STD; elsewhere its std is
-FREE_STD and its mean 0, so it adds nothing. Written as
+is over the destination (over_destination: within ORACLE_XY in xy, its centre within
+ORACLE_HEIGHT of its resting height), with std ORACLE_STD; elsewhere its std is FREE_STD and its
+mean 0, so it adds nothing. Written as
 fixed_weights_placing_without_releasing_oracle_release.json.
+
+--grasping-heights prints why the switch places boxes: the shipped grasping's gripper mean
+(pre-tanh; < 0 opens the hand) for a box held where reaching leaves it over the destination
+(after HOLD_STEPS steps of all reaching, the first PROBE_EPISODES held-out starts), and for the
+same hand and box raised together by each of PROBE_RAISES.
 """
 
 from __future__ import annotations
@@ -41,12 +48,13 @@ ORACLE_WEIGHTS = (0.05, 0.5)
 ORACLE_STD, FREE_STD = 0.01, 1e3
 ORACLE_XY, ORACLE_HEIGHT = 0.025, 0.06  # m, m
 CONSTANT = {"all reaching": (1.0, 0.0), "all grasping": (0.0, 1.0), "half and half": (0.5, 0.5)}
+HOLD_STEPS, PROBE_EPISODES = 40, 4
+PROBE_RAISES = (-0.02, 0.0, 0.03, 0.06, 0.1, 0.15, 0.2)  # m
 
 
 def over_destination(obs) -> bool:
     """The box within ORACLE_XY of the destination in xy, its centre within ORACLE_HEIGHT of
-    its resting height. (The observation has no box velocity; the speed check is the env's
-    snapshot's, see oracle_release_tree.)"""
+    its resting height."""
     slices = get_task(TASK).feature_slices
     box, destination = np.asarray(obs)[slices["object_position"]], np.asarray(obs)[slices["destination"]]
     return bool(np.linalg.norm(box[:2] - destination[:2]) < ORACLE_XY
@@ -69,17 +77,50 @@ def oracle_release_tree():
     return replace(node, auxiliary=AuxiliaryLeaf(TASK, release, "scripted", action_names=("gripper",)))
 
 
+def grasping_heights() -> None:
+    """The --grasping-heights table (module doc)."""
+    from hpc_drake.checkpoints import default_checkpoint_dir, load_policy
+    from hpc_drake.tasks.spec import feature_indices
+
+    env = gym.make(ENV_ID, mode="meta", deterministic=True)
+    features, grasping = get_task(TASK).feature_slices, get_task("grasping")
+    sieve = feature_indices(get_task(TASK).features, grasping.features)
+    policy, _ = load_policy(default_checkpoint_dir("grasping"), kind="primitive", task="grasping")
+    raised = [grasping.feature_slices[name].start + 2 for name in ("ee_position", "object_position")]
+    print("grasping's gripper mean (pre-tanh, < 0 opens) with the held box raised by " +
+          ", ".join(f"{dz:+.2f}" for dz in PROBE_RAISES) + " m")
+    for k in range(PROBE_EPISODES):
+        obs, _ = env.reset(seed=DEFAULT_SEED + k)
+        for _ in range(HOLD_STEPS):
+            obs, *_ = env.step(np.array([1.0, 0.0]))
+        means = []
+        for dz in PROBE_RAISES:
+            x = obs[sieve].copy()
+            x[raised] += dz
+            with torch.no_grad():
+                means.append(float(policy(torch.as_tensor(x, dtype=torch.float32)[None])[0][0, -1]))
+        lift = float(obs[features["object_position"]][2] - scene.BOX_REST_Z)
+        print(f"  seed {DEFAULT_SEED + k}: box {lift:.3f} m above its rest height: " +
+              " ".join(f"{m:+.2f}" for m in means))
+    env.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--oracle-release", action="store_true", help="beside a scripted auxiliary that lets go")
     parser.add_argument("--json-dir", help="write the result there")
+    parser.add_argument("--grasping-heights", action="store_true", help="only the grasping probe (module doc)")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.grasping_heights:
+        return grasping_heights()
     found = {name: (lambda obs, w=np.array(w): w) for name, w in CONSTANT.items()}
+    found["grasping over the destination"] = lambda obs: np.array([0.0, 1.0] if over_destination(obs)
+                                                                  else [1.0, 0.0])
     if args.oracle_release:
         found = {f"{name}, release at {a}": (lambda obs, w=np.array(w), a=a: np.append((1 - a) * w, a))
-                 for name, w in CONSTANT.items() for a in ORACLE_WEIGHTS}
+                 for name, w in CONSTANT.items() for a in ORACLE_WEIGHTS}  # the switch needs no release
     env = gym.make(ENV_ID, mode="meta", deterministic=True,
                    **({"primitives": oracle_release_tree()} if args.oracle_release else {}))
     results = {}

@@ -1,6 +1,6 @@
 """placing_without_releasing (hpc_drake/tasks/placing_without_releasing.py): placing's task over
-reaching and grasping. Nothing in that hierarchy lets go of the box; an auxiliary over the
-gripper that opens the hand over the destination is all it misses."""
+reaching and grasping. Reaching holds the box over the destination and does not let go; an
+auxiliary over the gripper that opens the hand there places it."""
 
 from __future__ import annotations
 
@@ -67,7 +67,7 @@ def _release_tree():
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_the_fixed_primitives_hold_the_box_over_the_destination_and_never_let_go(envs, seed):
+def test_reaching_holds_the_box_over_the_destination_and_does_not_let_go(envs, seed):
     env = envs(ENV_ID, mode="meta", deterministic=True)
     obs, _ = env.reset(seed=seed)
     touch = get_task(TASK).feature_slices["touch"]

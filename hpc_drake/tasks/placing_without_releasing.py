@@ -2,13 +2,16 @@
 
 Everything is placing's (start, reaching target, reward, time limit, success rule, features);
 only the primitives differ: reaching and grasping, the skills picking composes, and no
-releasing. Reaching carries the box to placing's place pose, PLACE_CLEARANCE above the
-destination, and holds it there; grasping closes the fingers on a box and lifts it. Nothing
-in the hierarchy opens the hand over the destination, so no weights over these primitives
-place a box: the one motion missing is letting go, in states both skills know (the box held
-upright above the table). This is the auxiliary primitive's case at its plainest: a user who
-has a hierarchy's skills and a new task that needs one more motion adds a trainable auxiliary
-to the compound instead of training a releasing skill first.
+releasing. Reaching carries the box to placing's place pose over the destination and holds it
+there (4-5 cm above its rest height); grasping closes the fingers on a box and lifts it. The
+motion missing is letting go, in states both skills know: the auxiliary primitive's case at its
+plainest, a user with a hierarchy's skills and a new task that needs one more motion.
+
+Measured with the fixed primitives (benchmarks/fixed_weights_without_releasing.py): constant
+weights place at most 2 of 100 boxes, but letting go is not wholly missing: grasping, given a
+box held that low, opens the hand to grasp it again (its gripper mean is negative there and
+positive with the box raised 10-20 cm, --grasping-heights), so a switch from reaching to
+grasping over the destination places about half of them, and a meta-policy can learn that.
 """
 
 from __future__ import annotations

@@ -121,7 +121,7 @@ TASKS: dict[str, TaskSpec] = {
         # (tasks.placing_bin): placing's features (the bin stands around the destination)
         TaskSpec("placing_bin", 2, _COMMON + ("destination",) + _TARGET, ACTION_NAMES, ("reaching", "releasing")),
         # placing over picking's skills (tasks.placing_without_releasing): placing's task and
-        # features, but the hierarchy has no releasing skill, so nothing in it lets go
+        # features, but the hierarchy has no releasing skill (grasping lets go where it would regrasp)
         TaskSpec("placing_without_releasing", 2, _COMMON + ("destination",) + _TARGET, ACTION_NAMES,
                  ("reaching", "grasping")),
     )
