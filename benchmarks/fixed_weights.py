@@ -51,6 +51,18 @@ def policies(task: str, constant: bool = True) -> dict:
     return found
 
 
+def evaluate_all(env, policies: dict, episodes: int, task: str, width: int = 22) -> dict:
+    """Each named policy on `episodes` held-out episodes (seeds DEFAULT_SEED..), a line each:
+    name -> evaluate_policy's result without the per-episode returns."""
+    results = {}
+    for name, policy in policies.items():
+        result = evaluate_policy(env, policy, episodes, DEFAULT_SEED)
+        results[name] = {k: v for k, v in result.items() if k != "returns"}
+        print(f"{task} {name:{width}s} success {result['success_rate']:.2f}  mean return {result['mean_return']:7.1f}  "
+              f"mean length {result['mean_length']:6.1f}  outcomes {result.get('outcomes')}", flush=True)
+    return results
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100)

@@ -30,13 +30,13 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
-from hpc_drake.rl.evaluate import evaluate_policy, platform_record, write_json  # noqa: E402
+from hpc_drake.rl.evaluate import platform_record, write_json  # noqa: E402
 from hpc_drake.rl.publish import DEFAULT_SEED  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
 from hpc_drake.tasks.spec import get_task  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fixed_weights import policies as placing_policies  # noqa: E402
+from fixed_weights import evaluate_all, policies as placing_policies  # noqa: E402
 
 TASK = "placing_bin"
 ORACLE_WEIGHT, ORACLE_STD, FREE_STD = 0.05, 0.01, 1e3
@@ -93,13 +93,7 @@ def main() -> None:
         raise SystemExit(f"unknown policies {unknown}; known: {list(found)}")
     env = gym.make("hpc_drake/PlacingBin-v0", mode="meta", deterministic=True,
                    **({"primitives": oracle_lift_tree()} if args.oracle_lift else {}))
-    results = {}
-    for name in names:
-        result = evaluate_policy(env, found[name], args.episodes, DEFAULT_SEED)
-        result = {k: v for k, v in result.items() if k != "returns"}
-        print(f"{TASK} {name:22s} success {result['success_rate']:.2f}  mean return {result['mean_return']:7.1f}  "
-              f"mean length {result['mean_length']:6.1f}  outcomes {result.get('outcomes')}", flush=True)
-        results[name] = result
+    results = evaluate_all(env, {name: found[name] for name in names}, args.episodes, TASK)
     env.close()
     if args.json_dir:
         name_file = f"fixed_weights_{TASK}" + ("_oracle_lift" if args.oracle_lift else "")

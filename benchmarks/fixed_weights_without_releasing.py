@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -37,10 +38,13 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import hpc_drake  # noqa: E402,F401
-from hpc_drake.rl.evaluate import evaluate_policy, platform_record, write_json  # noqa: E402
+from hpc_drake.rl.evaluate import platform_record, write_json  # noqa: E402
 from hpc_drake.rl.publish import DEFAULT_SEED  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
 from hpc_drake.tasks.spec import get_task  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from fixed_weights import evaluate_all  # noqa: E402
 
 TASK = "placing_without_releasing"
 ENV_ID = "hpc_drake/PlacingWithoutReleasing-v0"
@@ -123,13 +127,7 @@ def main() -> None:
                  for name, w in CONSTANT.items() for a in ORACLE_WEIGHTS}  # the switch needs no release
     env = gym.make(ENV_ID, mode="meta", deterministic=True,
                    **({"primitives": oracle_release_tree()} if args.oracle_release else {}))
-    results = {}
-    for name, policy in found.items():
-        result = evaluate_policy(env, policy, args.episodes, DEFAULT_SEED)
-        result = {k: v for k, v in result.items() if k != "returns"}
-        print(f"{TASK} {name:34s} success {result['success_rate']:.2f}  mean return {result['mean_return']:7.1f}  "
-              f"mean length {result['mean_length']:6.1f}  outcomes {result.get('outcomes')}", flush=True)
-        results[name] = result
+    results = evaluate_all(env, found, args.episodes, TASK, width=34)
     env.close()
     if args.json_dir:
         name_file = f"fixed_weights_{TASK}" + ("_oracle_release" if args.oracle_release else "")
