@@ -2,7 +2,7 @@
 grasping): do they fall short, and is letting go all they miss?
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/fixed_weights_without_releasing.py [--episodes 100]
-        [--oracle-release] [--grasping-heights] [--json-dir training/eval]
+        [--scripted] [--oracle-release] [--grasping-heights] [--json-dir training/eval]
 
 Constant weights over the shipped reaching and grasping (all reaching, all grasping, half and
 half), and a switch from all reaching to all grasping while the box is over the destination
@@ -17,6 +17,9 @@ is over the destination (over_destination: within ORACLE_XY in xy, its centre wi
 ORACLE_HEIGHT of its resting height), with std ORACLE_STD; elsewhere its std is FREE_STD and its
 mean 0, so it adds nothing. Written as
 fixed_weights_placing_without_releasing_oracle_release.json.
+
+--scripted: over the scripted reaching and grasping (hpc_drake.systems.scripted) instead of the
+shipped ones (the scripted grasping keeps a held box held); the files end in _scripted.
 
 --grasping-heights prints why the switch places boxes: the shipped grasping's gripper mean
 (pre-tanh; < 0 opens the hand) for a box held where reaching leaves it over the destination
@@ -65,8 +68,9 @@ def over_destination(obs) -> bool:
                 and box[2] - scene.BOX_REST_Z < ORACLE_HEIGHT)
 
 
-def oracle_release_tree():
-    """The shipped reaching and grasping, the weights from outside, and the scripted release."""
+def oracle_release_tree(primitives=None):
+    """The shipped (or, with primitives="scripted", the scripted) reaching and grasping, the
+    weights from outside, and the scripted release."""
     from dataclasses import replace
 
     from hpc_drake.hierarchy import tree_from_sources
@@ -77,7 +81,7 @@ def oracle_release_tree():
             return np.array([-np.arctanh(0.99)]), np.array([ORACLE_STD])
         return np.array([0.0]), np.array([FREE_STD])
 
-    node = tree_from_sources(TASK, None, "input")
+    node = tree_from_sources(TASK, primitives, "input")
     return replace(node, auxiliary=AuxiliaryLeaf(TASK, release, "scripted", action_names=("gripper",)))
 
 
@@ -115,6 +119,7 @@ def main() -> None:
     parser.add_argument("--oracle-release", action="store_true", help="beside a scripted auxiliary that lets go")
     parser.add_argument("--json-dir", help="write the result there")
     parser.add_argument("--grasping-heights", action="store_true", help="only the grasping probe (module doc)")
+    parser.add_argument("--scripted", action="store_true", help="over the scripted reaching and grasping")
     args = parser.parse_args()
     torch.set_num_threads(1)
     if args.grasping_heights:
@@ -125,21 +130,25 @@ def main() -> None:
     if args.oracle_release:
         found = {f"{name}, release at {a}": (lambda obs, w=np.array(w), a=a: np.append((1 - a) * w, a))
                  for name, w in CONSTANT.items() for a in ORACLE_WEIGHTS}  # the switch needs no release
+    primitives = "scripted" if args.scripted else None
     env = gym.make(ENV_ID, mode="meta", deterministic=True,
-                   **({"primitives": oracle_release_tree()} if args.oracle_release else {}))
+                   primitives=oracle_release_tree(primitives) if args.oracle_release else primitives)
     results = evaluate_all(env, found, args.episodes, TASK, width=34)
     env.close()
     if args.json_dir:
-        name_file = f"fixed_weights_{TASK}" + ("_oracle_release" if args.oracle_release else "")
-        primitives = "the shipped reaching and grasping (training/checkpoints/)"
+        name_file = (f"fixed_weights_{TASK}" + ("_oracle_release" if args.oracle_release else "")
+                     + ("_scripted" if args.scripted else ""))
+        described = ("the scripted reaching and grasping (hpc_drake.systems.scripted)" if args.scripted
+                     else "the shipped reaching and grasping (training/checkpoints/)")
         if args.oracle_release:
-            primitives += (f", and a scripted auxiliary over the gripper (std {ORACLE_STD} over the destination, "
-                           f"{FREE_STD} elsewhere) opening the hand")
+            described += (f", and a scripted auxiliary over the gripper (std {ORACLE_STD} over the destination, "
+                          f"{FREE_STD} elsewhere) opening the hand")
         write_json(Path(args.json_dir) / f"{name_file}.json", {
             "task": TASK, "env_id": ENV_ID, "episodes": args.episodes, "seed": DEFAULT_SEED,
-            "primitives": primitives,
+            "primitives": described,
             "command": f"benchmarks/fixed_weights_without_releasing.py --episodes {args.episodes} "
-                       f"--json-dir {args.json_dir}" + (" --oracle-release" if args.oracle_release else ""),
+                       f"--json-dir {args.json_dir}" + (" --oracle-release" if args.oracle_release else "")
+                       + (" --scripted" if args.scripted else ""),
             "results": results, "platform": platform_record()})
 
 

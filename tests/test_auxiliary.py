@@ -620,3 +620,35 @@ def test_bad_auxiliary_init_from_is_a_one_line_config_error(primitive_dirs, tmp_
     with pytest.raises(ConfigError) as error:
         check_config(load_config(_config(tmp_path, primitive_dirs, extra)))
     assert fragment in str(error.value) and "\n" not in str(error.value), str(error.value)
+
+
+# -- scripted fixed primitives -------------------------------------------------------------------------
+SCRIPTED_CHILDREN = {"reaching": "scripted", "grasping": "scripted"}
+
+
+def test_scripted_fixed_primitives_give_the_scripted_gaussians_and_nothing_to_train():
+    from hpc_drake.systems.scripted import scripted_primitive
+    from hpc_drake.tasks.spec import feature_indices
+
+    agent = _agent(SCRIPTED_CHILDREN)
+    actor = agent.actor
+    assert not list(actor.primitives.parameters())  # nothing of them trains or is saved
+    obs = _observations(8)
+    means, stds = actor.fixed_gaussians(torch.as_tensor(obs))
+    for child, mean, std in zip(("reaching", "grasping"), means, stds):
+        expected_mean, expected_std = scripted_primitive(child)(
+            obs[:, feature_indices(SPEC.features, get_task(child).features)].astype(np.float64))
+        np.testing.assert_allclose(mean.numpy(), expected_mean, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(std.numpy(), expected_std, rtol=1e-6)
+    before = [p.clone() for p in actor.auxiliary.parameters()]
+    agent.update(_batch())
+    assert any(not torch.equal(a, b) for a, b in zip(before, actor.auxiliary.parameters()))
+
+
+def test_scripted_fixed_primitives_need_no_checkpoint_and_cannot_be_copied(tmp_path):
+    from hpc_drake.rl.composed_sac import check_composed_task
+    from hpc_drake.rl.config import check_config, load_config
+
+    check_config(load_config(_config(tmp_path, SCRIPTED_CHILDREN)))  # no checkpoint files are looked for
+    with pytest.raises(ValueError, match="'reaching' is scripted: there is no network to copy"):
+        check_composed_task(TASK, ComposedSACConfig(primitives=SCRIPTED_CHILDREN, auxiliary_init_from="reaching"))

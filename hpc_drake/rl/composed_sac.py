@@ -54,8 +54,9 @@ and "auxiliary", carrying the auxiliary (hpc_drake.checkpoints); hpc_drake.hiera
 the task's TaskNode and build_compound_controller adds it as one more PrimitiveSystem, so the
 controller Diagram's deterministic action is this actor's tanh(mu) (tested to 1e-6).
 
-Scope: the fixed children are level-1 skills loaded from checkpoints (level-2 tasks: picking,
-placing, picking_yawed, placing_yawed, pick_and_place_level1); a compound child (level 3) is not supported here.
+Scope: the fixed children are level-1 skills, loaded from checkpoints or scripted (`primitives =
+{child = "scripted"}`: hpc_drake.systems.scripted's policy, batched numpy, as a frozen module without
+parameters); a compound child (level 3) is not supported here.
 """
 
 from __future__ import annotations
@@ -71,6 +72,8 @@ from hpc_drake.checkpoints import AUXILIARY_NAME, default_checkpoint_dir, load_p
 from hpc_drake.composition import RULES, compose
 from hpc_drake.rl.networks import GaussianActor, WeightActor
 from hpc_drake.rl.sac import SAC, SACConfig
+from hpc_drake.systems.scripted import scripted_primitive
+from hpc_drake.systems.tree import SCRIPTED
 from hpc_drake.tasks.spec import action_indices, action_subset_indices, feature_indices, get_task
 
 # Each weight the actor trains through is at least this (a uniform mixture of this size each):
@@ -86,7 +89,7 @@ class ComposedSACConfig(SACConfig):
     """SAC's fields (hidden_sizes: the weight actor's and the critics'), plus:"""
 
     auxiliary: bool = True  # False: the same learner over the fixed primitives only (the ablation)
-    # child -> its checkpoint directory; a child not named: training/checkpoints/<child>
+    # child -> its checkpoint directory or "scripted"; a child not named: training/checkpoints/<child>
     primitives: dict[str, str] = field(default_factory=dict)
     composition: str = "hpc"
     auxiliary_hidden_sizes: list[int] | None = None  # None: hidden_sizes
@@ -115,7 +118,8 @@ class ComposedSACConfig(SACConfig):
             raise ValueError(f"dirichlet_concentration must be > 0, got {self.dirichlet_concentration!r}")
         for name, directory in self.primitives.items():
             if not isinstance(directory, str):
-                raise ValueError(f"primitives: {name!r} must be a checkpoint directory (a string), got {directory!r}")
+                raise ValueError(f"primitives: {name!r} must be a checkpoint directory or {SCRIPTED!r} (a string), "
+                                 f"got {directory!r}")
 
     def checkpoint_dir(self, child: str):
         return self.primitives[child] if child in self.primitives else default_checkpoint_dir(child)
@@ -132,6 +136,8 @@ def check_composed_task(task: str, config: ComposedSACConfig) -> None:
     stray = sorted(set(config.primitives) - set(spec.children))
     if stray:
         raise ValueError(f"primitives names {stray}, which are not children of {task!r} {list(spec.children)}")
+    if config.auxiliary_init_from is not None and config.primitives.get(config.auxiliary_init_from) == SCRIPTED:
+        raise ValueError(f"auxiliary_init_from = {config.auxiliary_init_from!r} is scripted: there is no network to copy")
     if config.auxiliary_actions is not None:
         action_subset_indices(task, config.auxiliary_actions, "auxiliary_actions")
     source = config.auxiliary_init_from
@@ -145,6 +151,22 @@ def check_composed_task(task: str, config: ComposedSACConfig) -> None:
         if missing:
             raise ValueError(f"auxiliary_init_from = {source!r} has no actions {missing}: the auxiliary's dims "
                              f"must be some of {list(get_task(source).action_names)}")
+
+
+class ScriptedPrimitive(nn.Module):
+    """A scripted level-1 primitive (hpc_drake.systems.scripted: numpy, batched) as one of the
+    composed actor's frozen modules: obs -> (mean, log_std), computed in float64 and returned in
+    the observation's dtype; no parameters, so nothing of it trains or is saved."""
+
+    def __init__(self, task: str):
+        super().__init__()
+        self.task, self.policy = task, scripted_primitive(task)
+        self.obs_dim, self.act_dim = get_task(task).observation_dim, get_task(task).action_dim
+
+    def forward(self, obs: torch.Tensor):
+        mean, std = self.policy(obs.detach().cpu().double().numpy())
+        return (torch.as_tensor(np.asarray(mean), dtype=obs.dtype),
+                torch.as_tensor(np.log(np.asarray(std)), dtype=obs.dtype))
 
 
 class ComposedActor(nn.Module):
@@ -274,6 +296,9 @@ class ComposedSAC(SAC):
         cfg = self.config
         primitives = []
         for child in get_task(self.task).children:
+            if cfg.checkpoint_dir(child) == SCRIPTED:
+                primitives.append(ScriptedPrimitive(child))
+                continue
             module, _ = load_policy(cfg.checkpoint_dir(child), kind="primitive", task=child,
                                     feature_names=get_task(child).features,
                                     action_names=get_task(child).action_names)

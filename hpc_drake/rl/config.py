@@ -236,6 +236,8 @@ def _check_hpc_aux(config: ExperimentConfig, mode: str) -> None:
         raise ConfigError(f"{config.path}: [algo] hpc_aux on {config.env.id}: {error}") from None
     for child in get_task(task).children:
         directory = config.algo.checkpoint_dir(child)
+        if directory == "scripted":  # hpc_drake.systems.scripted's, no checkpoint
+            continue
         for name in (METADATA_FILE, WEIGHTS_FILE):
             if not (Path(directory) / name).is_file():
                 raise ConfigError(f"{config.path}: [algo] primitives: no checkpoint for {child!r}: "
