@@ -296,11 +296,11 @@ class ComposedSAC(SAC):
         cfg = self.config
         primitives = []
         for child in get_task(self.task).children:
-            if cfg.checkpoint_dir(child) == SCRIPTED:
+            source = cfg.checkpoint_dir(child)
+            if source == SCRIPTED:
                 primitives.append(ScriptedPrimitive(child))
                 continue
-            module, _ = load_policy(cfg.checkpoint_dir(child), kind="primitive", task=child,
-                                    feature_names=get_task(child).features,
+            module, _ = load_policy(source, kind="primitive", task=child, feature_names=get_task(child).features,
                                     action_names=get_task(child).action_names)
             primitives.append(module)
         actor = ComposedActor(self.task, primitives, cfg.hidden_sizes, cfg.auxiliary, cfg.auxiliary_hidden_sizes,

@@ -31,6 +31,7 @@ from hpc_drake.baselines.composenet_sac import ComposeNetConfig
 from hpc_drake.rl.composed_sac import ComposedSACConfig
 from hpc_drake.rl.meta_sac import MetaSACConfig
 from hpc_drake.rl.sac import SACConfig
+from hpc_drake.systems.tree import SCRIPTED
 
 ALGORITHMS: dict[str, type] = {"sac": SACConfig, "meta_sac": MetaSACConfig, "composenet": ComposeNetConfig,
                                "hpc_aux": ComposedSACConfig}
@@ -236,7 +237,7 @@ def _check_hpc_aux(config: ExperimentConfig, mode: str) -> None:
         raise ConfigError(f"{config.path}: [algo] hpc_aux on {config.env.id}: {error}") from None
     for child in get_task(task).children:
         directory = config.algo.checkpoint_dir(child)
-        if directory == "scripted":  # hpc_drake.systems.scripted's, no checkpoint
+        if directory == SCRIPTED:  # hpc_drake.systems.scripted's, no checkpoint
             continue
         for name in (METADATA_FILE, WEIGHTS_FILE):
             if not (Path(directory) / name).is_file():
