@@ -78,6 +78,22 @@ def test_reset_is_deterministic(envs):
     assert not np.array_equal(env.reset(seed=12)[0], runs[0][0])
 
 
+@pytest.mark.parametrize("env_id", ["hpc_drake/Picking-v0", "hpc_drake/PickAndPlace-v0"])
+def test_the_reach_bound_keeps_the_same_starts(envs, env_id, monkeypatch):
+    # Picking samples most of its starts out of reach; the bound skips their IK solves and must
+    # accept exactly the starts the solves accept (the env's random stream is the same).
+    env = envs(env_id)
+    with_bound = [env.reset(seed=seed)[0] for seed in range(8)]
+    skipped = []
+    may_reach = env._reach.may_reach
+    monkeypatch.setattr(env._reach, "may_reach",
+                        lambda p, R: skipped.append(not may_reach(p, R)) or True)
+    without = [env.reset(seed=seed)[0] for seed in range(8)]
+    np.testing.assert_array_equal(np.array(with_bound), np.array(without))
+    if env_id == "hpc_drake/Picking-v0":
+        assert sum(skipped) >= 8  # about half of picking's samples: the bound is doing work
+
+
 def _starts(env, seeds=range(50)):
     for seed in seeds:
         obs, _ = env.reset(seed=seed)

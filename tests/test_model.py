@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from hpc_drake.robot.kinematics import REACH_MARGIN, ReachBound
 from hpc_drake.robot.model import ARM_INSTANCE, EE_FRAME, HAND_INSTANCE, MODEL_PATH, make_control_plant
 
 PI = math.pi
@@ -114,6 +115,38 @@ def test_zero_pose_is_straight_up():
     T = hand_fk(np.zeros(6))
     assert T[2, 2] > 0.999  # ee z axis up
     assert 0.85 < T[2, 3] - (0.15675 + 0.11875) < 0.95
+
+
+def _reach_bound(plant):
+    arm = plant.GetModelInstanceByName(ARM_INSTANCE)
+    return ReachBound(plant, arm, plant.GetFrameByName(EE_FRAME, arm))
+
+
+def test_reach_bound_matches_hand_computation(plant):
+    # The table's chain: joint 2 sits 1.6 mm off joint 1's axis, 0.15675 + 0.11875 m up; then
+    # the segments joint 2-3, 3-4, 4-5, 5-6; the wrist point (joint 6) is 0.16 m behind the ee.
+    bound = _reach_bound(plant)
+    lengths = [0.0016, 0.410, math.hypot(0.2073, 0.0114), 2 * math.hypot(0.03703, 0.06414)]
+    assert bound.radius == pytest.approx(sum(lengths), abs=1e-7)
+    np.testing.assert_allclose(bound.center, [0, 0, 0.15675 + 0.11875], atol=1e-7)
+    np.testing.assert_allclose(bound.wrist_in_ee, [0, 0, -0.16], atol=1e-7)
+
+
+def test_reach_bound_accepts_every_reachable_pose_and_rejects_beyond_it(plant):
+    bound = _reach_bound(plant)
+    rng = np.random.default_rng(0)
+    distances = []
+    for _ in range(300):
+        q = rng.uniform(-PI, PI, 6)
+        q[1:3] = rng.uniform(-2.6, 2.6, 2)  # j2, j3 inside their limits
+        T = hand_fk(q)
+        assert bound.may_reach(T[:3, 3], T[:3, :3])
+        distances.append(np.linalg.norm(T[:3, 3] + T[:3, :3] @ [0, 0, -0.16] - bound.center))
+    assert max(distances) > 0.9 * bound.radius  # the bound is near what the arm attains
+    R = np.eye(3)  # wrist point 0.16 m below the ee: put it just beyond the radius, sideways
+    for extra, expected in ((REACH_MARGIN / 2, True), (2 * REACH_MARGIN, False)):
+        ee = bound.center + [bound.radius + extra, 0, 0.16]
+        assert bound.may_reach(ee, R) is expected
 
 
 def test_checked_in_sdf_matches_generator():

@@ -26,7 +26,7 @@ from hpc_drake.composition import RULES
 from hpc_drake.control.station import DEFAULT_CONTROLLER_PERIOD, add_station
 from hpc_drake.envs.features_system import TaskFeatures
 from hpc_drake.robot import scene
-from hpc_drake.robot.kinematics import solve_ik
+from hpc_drake.robot.kinematics import ReachBound, solve_ik
 from hpc_drake.robot.workcell import DEFAULT_TIME_STEP
 from hpc_drake.systems.tree import CompoundSpec, GaussianLeaf, TaskNode
 from hpc_drake.tasks import make_task
@@ -176,15 +176,21 @@ class HpcTaskEnv(gym.Env):
         self._ik_context = st.control_plant.CreateDefaultContext()
         arm = st.control_plant.GetModelInstanceByName("j2n6s300::arm")
         self._ik_args = (arm, st.control_plant.GetFrameByName("ee", arm))
+        self._reach = ReachBound(st.control_plant, *self._ik_args)
 
     # ---- gymnasium API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         for _ in range(MAX_RESET_TRIES):
             start = self.task.sample_start(self.np_random)
+            # the bound only skips solves that would fail: the same starts are accepted
+            if not self._reach.may_reach(start.ee_position, start.ee_rotation):
+                continue
             q, residual = self._ik(start.ee_position, start.ee_rotation)
             if residual < IK_TOLERANCE and self.task.samples_reach_target:
-                residual = self._ik(start.reach_target_position, start.reach_target_rotation)[1]
+                residual = (self._ik(start.reach_target_position, start.reach_target_rotation)[1]
+                            if self._reach.may_reach(start.reach_target_position,
+                                                     start.reach_target_rotation) else np.inf)
             if residual < IK_TOLERANCE:
                 break
         else:

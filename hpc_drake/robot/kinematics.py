@@ -45,3 +45,38 @@ def wrap_continuous(q, lower, upper):
     free = ~np.isfinite(lower) & ~np.isfinite(upper)
     q[free] = (q[free] + np.pi) % (2 * np.pi) - np.pi
     return q
+
+
+# A sampled pose this far beyond the bound is certainly out of reach: solve_ik's accepted
+# residual (env IK_TOLERANCE, 1e-4) moves the wrist point by far less.
+REACH_MARGIN = 1e-3  # m
+
+
+class ReachBound:
+    """An exact outer bound of the ee poses the arm can reach, to skip solve_ik on poses it
+    cannot (200 Newton iterations each, ~30 ms, on a miss).
+
+    The origins of joints 2..6 are a chain of rigid segments (a revolute joint's frames share
+    their origin), and joint 2's origin turns about joint 1's axis at a fixed distance from it.
+    So joint 6's origin (the wrist point, fixed in the ee frame) lies within `radius` = that
+    distance + the segments' lengths of `center`, the point on joint 1's axis at joint 2's
+    origin, whatever the joint angles and limits. A pose whose wrist point lies farther is
+    unreachable; one that passes may still be (solve_ik decides).
+    """
+
+    def __init__(self, plant, arm, ee_frame):
+        context = plant.CreateDefaultContext()
+        joints = [plant.GetJointByName(f"j{i}", arm) for i in range(1, 7)]
+        origins = [j.frame_on_child().CalcPoseInWorld(context).translation() for j in joints]
+        j1_pose = joints[0].frame_on_parent().CalcPoseInWorld(context)
+        axis = j1_pose.rotation().multiply(joints[0].revolute_axis())
+        on_axis = j1_pose.translation()
+        self.center = on_axis + axis * float(axis @ (origins[1] - on_axis))
+        self.radius = float(np.linalg.norm(origins[1] - self.center)
+                            + sum(np.linalg.norm(b - a) for a, b in zip(origins[1:-1], origins[2:])))
+        self.wrist_in_ee = ee_frame.CalcPoseInWorld(context).inverse().multiply(origins[-1])
+
+    def may_reach(self, position, rotation) -> bool:
+        """False when the ee pose (position (3,), rotation matrix (3, 3)) is out of reach."""
+        wrist = np.asarray(position, float) + np.asarray(rotation, float) @ self.wrist_in_ee
+        return float(np.linalg.norm(wrist - self.center)) <= self.radius + REACH_MARGIN
