@@ -399,9 +399,14 @@ def test_held_out_numbers_reach_the_summary(tmp_path):
         (run / "config.json").write_text(json.dumps({"env": {"id": "hpc_drake/Picking-v0", "kwargs": {}},
                                                      "train": {"total_steps": 100}}))
         (run / "evaluations.json").write_text(json.dumps({"evaluations": [{"env_steps": 100, "success_rate": 1.0}]}))
-        (run / "held_out.json").write_text(json.dumps({"episodes": 100, "seed": 100000, "success_rate": rate}))
+        (run / "held_out.json").write_text(json.dumps({
+            "episodes": 100, "seed": 100000, "success_rate": rate, "mean_length": 50.0 + seed,
+            "outcomes": {"success": round(100 * rate), "time limit": 100 - round(100 * rate)}}))
     entry = sweep_plot.summarize(sweep_plot.read_sweep(tmp_path))["Picking/hpc"]
     assert entry["held_out_success_mean"] == pytest.approx(0.8)
+    assert entry["held_out_outcomes_per_seed"] == {0: {"success": 90, "time limit": 10},
+                                                   1: {"success": 70, "time limit": 30}}
+    assert entry["held_out_length_per_seed"] == {0: 50.0, 1: 51.0}
     assert entry["held_out_success_ci95"] == pytest.approx(12.706 * 0.1414214 / 2 ** 0.5, rel=1e-5)
     assert "| 0.80 +- 1.27 | 0.90, 0.70 |" in sweep_plot.markdown({"Picking/hpc": entry}, "t")
     # one seed has no interval: the table says so instead of "+- 0.00"
@@ -428,8 +433,21 @@ def test_held_out_evaluates_each_finished_trial_once(straight_sweep, monkeypatch
     assert all((Path(run) / held_out.HELD_OUT_FILE).is_file() for run in records)
     # knife-edge episodes follow the float rounding of the CPU and libraries: the record says which
     assert all(r["platform"]["torch"] == torch.__version__ and r["platform"]["cpu"] for r in records.values())
+    assert all(sum(r["outcomes"].values()) == 2 for r in records.values())  # how each episode ended
     monkeypatch.setattr(held_out, "evaluate_checkpoint", lambda *a: pytest.fail("evaluated again"))
     assert held_out.held_out([out], episodes=2, log=lambda line: None) == records
+
+
+def test_a_held_out_record_without_outcomes_is_made_again(straight_sweep):
+    from hpc_drake.experiments import held_out
+
+    out, _, _ = straight_sweep
+    records = held_out.held_out([out], episodes=2, log=lambda line: None)
+    run = Path(next(iter(records)))
+    old = {k: v for k, v in records[str(run)].items() if k != "outcomes"}
+    (run / held_out.HELD_OUT_FILE).write_text(json.dumps(old))  # as written before outcomes were kept
+    again = held_out.held_out([out], episodes=2, log=lambda line: None)
+    assert again[str(run)] == records[str(run)]
 
 
 def _fake_locomotion_trial(sweep_dir, variant, seed, returns, steps=(20000, 40000)):

@@ -6,8 +6,9 @@ A learning curve's periodic evaluations are what training saw while it ran (epis
 0..eval_episodes-1). The number a panel reports is the last policy of every finished trial
 (a fixed rule: no choice among checkpoints, so no selection episodes are needed) over the
 held-out episodes (seeds HELD_OUT_SEED.., which no training or selection run ever uses),
-written to <trial>/held_out.json; `hpc-drake plot` reports their mean and 95% interval over
-seeds. A trial that already has a held_out.json of the same episodes is skipped, so a killed
+written to <trial>/held_out.json with how the episodes ended (the env's outcomes: success,
+time limit, ...) and their mean length; `hpc-drake plot` reports the success's mean and 95%
+interval over seeds, and summary.json each seed's outcomes and length. A trial that already has a held_out.json of the same episodes is skipped, so a killed
 run loses at most the trial it was on.
 """
 
@@ -34,11 +35,12 @@ def evaluate_trial(run_dir: Path, episodes: int) -> dict:
     path = run_dir / HELD_OUT_FILE
     if path.is_file():
         saved = json.loads(path.read_text())
-        if saved.get("episodes") == episodes and saved.get("seed") == HELD_OUT_SEED:
+        # (a record without outcomes predates them: made again, to the same success rate)
+        if saved.get("episodes") == episodes and saved.get("seed") == HELD_OUT_SEED and "outcomes" in saved:
             return saved
     result = evaluate_checkpoint(run_dir / WHICH, episodes, HELD_OUT_SEED)
     record = {"which": WHICH, **{k: result[k] for k in ("episodes", "seed", "success_rate", "mean_return",
-                                                        "mean_length", "platform")}}
+                                                        "mean_length", "outcomes", "platform")}}
     write_json(path, record)
     return record
 

@@ -91,7 +91,7 @@ def read_sweep(sweep_dir) -> dict:
             "finished": (run_dir / "trial.json").is_file(),
             "training": _training_episodes(run_dir / "progress.csv", k),
             "warmup": int(config.get("algo", {}).get("warmup_steps", 0)) * k,  # 50 ms steps
-            "held_out": _held_out_rate(run_dir),
+            "held_out": _held_out_record(run_dir),
         }
     if not variants:
         raise FileNotFoundError(f"{sweep_dir}: no trial has a periodic evaluation yet "
@@ -99,9 +99,9 @@ def read_sweep(sweep_dir) -> dict:
     return variants
 
 
-def _held_out_rate(run_dir: Path) -> float | None:
+def _held_out_record(run_dir: Path) -> dict | None:
     path = run_dir / HELD_OUT_FILE
-    return json.loads(path.read_text())["success_rate"] if path.is_file() else None
+    return json.loads(path.read_text()) if path.is_file() else None
 
 
 def _training_episodes(progress_csv: Path, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -210,12 +210,16 @@ def summarize(variants: dict) -> dict:
             entry.update(training_final_success_mean=float(mean[-1]), training_final_success_ci95=float(ci[-1]),
                          training_steps_to_threshold_of_mean=first_reach(*after_warmup(variant, t_steps, mean)),
                          training_bin_steps=int(t_steps[0]))
-        held = {k: s["held_out"] for k, s in sorted(variant["seeds"].items()) if s["held_out"] is not None}
+        records = {k: s["held_out"] for k, s in sorted(variant["seeds"].items()) if s["held_out"] is not None}
+        held = {k: r["success_rate"] for k, r in records.items() if r["success_rate"] is not None}
         # (an env without a success signal has held-out returns only: no success row)
         if held:
             mean, ci = mean_and_ci(np.array(list(held.values()))[:, None])
             entry.update(held_out_seeds=list(held), held_out_success_mean=float(mean[0]),
                          held_out_success_ci95=float(ci[0]), held_out_success_per_seed=list(held.values()))
+        if records and all("outcomes" in r for r in records.values()):
+            entry.update(held_out_outcomes_per_seed={k: r["outcomes"] for k, r in records.items()},
+                         held_out_length_per_seed={k: r["mean_length"] for k, r in records.items()})
         walls = [s["wall_time_s"] for s in variant["seeds"].values() if s["wall_time_s"] is not None]
         entry["wall_time_s_mean"] = float(np.mean(walls)) if walls else None
         summary[name] = entry
