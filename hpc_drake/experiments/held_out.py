@@ -8,8 +8,9 @@ A learning curve's periodic evaluations are what training saw while it ran (epis
 held-out episodes (seeds HELD_OUT_SEED.., which no training or selection run ever uses),
 written to <trial>/held_out.json with how the episodes ended (the env's outcomes: success,
 time limit, ...) and their mean length; `hpc-drake plot` reports the success's mean and 95%
-interval over seeds, and summary.json each seed's outcomes and length. A trial that already has a held_out.json of the same episodes is skipped, so a killed
-run loses at most the trial it was on.
+interval over seeds, and summary.json each seed's outcomes and length. A trial that already
+has a held_out.json of the same episodes is skipped, so a killed run loses at most the trial
+it was on.
 """
 
 from __future__ import annotations
