@@ -6,16 +6,16 @@ grasping): do they fall short, and is letting go all they miss?
 
 Constant weights over the shipped reaching and grasping (all reaching, all grasping, half and
 half), and a switch from all reaching to all grasping while the box is over the destination
-(over_destination: grasping, given a box held low, opens the hand to grasp it again), on
+(box_over_destination: grasping, given a box held low, opens the hand to grasp it again), on
 hpc_drake/PlacingWithoutReleasing-v0 in meta mode, deterministic, on the held-out seeds
 100000.., written as fixed_weights_placing_without_releasing.json.
 
 --oracle-release asks whether letting go is all they miss: beside each constant weighting
 (scaled by 1 - w) a scripted auxiliary over the gripper alone (AuxiliaryLeaf over "gripper",
 weight w for each w in ORACLE_WEIGHTS) opens the hand as fast as the action allows once the box
-is over the destination (over_destination: within ORACLE_XY in xy, its centre within
-ORACLE_HEIGHT of its resting height), with std ORACLE_STD; elsewhere its std is FREE_STD and its
-mean 0, so it adds nothing. Written as
+is over the destination (tasks.placing_without_releasing.box_over_destination: within
+OVER_DESTINATION_XY in xy, its centre within OVER_DESTINATION_HEIGHT of its resting height),
+with std ORACLE_STD; elsewhere its std is FREE_STD and its mean 0, so it adds nothing. Written as
 fixed_weights_placing_without_releasing_oracle_release.json.
 
 --scripted: over the scripted reaching and grasping (hpc_drake.systems.scripted) instead of the
@@ -44,6 +44,7 @@ import hpc_drake  # noqa: E402,F401
 from hpc_drake.rl.evaluate import platform_record, write_json  # noqa: E402
 from hpc_drake.rl.publish import DEFAULT_SEED  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
+from hpc_drake.tasks.placing_without_releasing import box_over_destination  # noqa: E402
 from hpc_drake.tasks.spec import get_task  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -53,19 +54,9 @@ TASK = "placing_without_releasing"
 ENV_ID = "hpc_drake/PlacingWithoutReleasing-v0"
 ORACLE_WEIGHTS = (0.05, 0.5)
 ORACLE_STD, FREE_STD = 0.01, 1e3
-ORACLE_XY, ORACLE_HEIGHT = 0.025, 0.06  # m, m
 CONSTANT = {"all reaching": (1.0, 0.0), "all grasping": (0.0, 1.0), "half and half": (0.5, 0.5)}
 HOLD_STEPS, PROBE_EPISODES = 40, 4
 PROBE_RAISES = (-0.02, 0.0, 0.03, 0.06, 0.1, 0.15, 0.2)  # m
-
-
-def over_destination(obs) -> bool:
-    """The box within ORACLE_XY of the destination in xy, its centre within ORACLE_HEIGHT of
-    its resting height."""
-    slices = get_task(TASK).feature_slices
-    box, destination = np.asarray(obs)[slices["object_position"]], np.asarray(obs)[slices["destination"]]
-    return bool(np.linalg.norm(box[:2] - destination[:2]) < ORACLE_XY
-                and box[2] - scene.BOX_REST_Z < ORACLE_HEIGHT)
 
 
 def oracle_release_tree(primitives=None):
@@ -77,7 +68,7 @@ def oracle_release_tree(primitives=None):
     from hpc_drake.systems.tree import AuxiliaryLeaf
 
     def release(obs):
-        if over_destination(obs):
+        if box_over_destination(obs):
             return np.array([-np.arctanh(0.99)]), np.array([ORACLE_STD])
         return np.array([0.0]), np.array([FREE_STD])
 
@@ -125,7 +116,7 @@ def main() -> None:
     if args.grasping_heights:
         return grasping_heights()
     found = {name: (lambda obs, w=np.array(w): w) for name, w in CONSTANT.items()}
-    found["grasping over the destination"] = lambda obs: np.array([0.0, 1.0] if over_destination(obs)
+    found["grasping over the destination"] = lambda obs: np.array([0.0, 1.0] if box_over_destination(obs)
                                                                   else [1.0, 0.0])
     if args.oracle_release:
         found = {f"{name}, release at {a}": (lambda obs, w=np.array(w), a=a: np.append((1 - a) * w, a))

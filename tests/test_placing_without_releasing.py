@@ -14,6 +14,8 @@ from hpc_drake.hierarchy import tree_from_sources
 from hpc_drake.robot import scene
 from hpc_drake.systems.tree import AuxiliaryLeaf
 from hpc_drake.tasks import make_task
+from hpc_drake.tasks.placing_without_releasing import (OVER_DESTINATION_HEIGHT, OVER_DESTINATION_XY,
+                                                     box_over_destination)
 from hpc_drake.tasks.spec import get_task
 
 TASK = "placing_without_releasing"
@@ -34,6 +36,23 @@ def test_its_task_is_placings_over_picking_skills():
     assert type(task).reach_target is type(placing_task).reach_target
 
 
+def test_over_the_destination_by_hand():
+    slices = get_task(TASK).feature_slices
+    obs = np.zeros(get_task(TASK).observation_dim)
+    obs[slices["destination"]] = [0.5, 0.1, scene.BOX_REST_Z]
+
+    def at(dx, dy, height):
+        o = obs.copy()
+        o[slices["object_position"]] = [0.5 + dx, 0.1 + dy, scene.BOX_REST_Z + height]
+        return box_over_destination(o)
+
+    assert at(0.0, 0.0, 0.04)  # where reaching holds it: 4-5 cm above its rest height
+    assert at(0.015, 0.015, 0.0)  # 2.1 cm off in xy
+    assert not at(0.02, 0.02, 0.0)  # 2.8 cm off: beyond OVER_DESTINATION_XY
+    assert not at(0.0, 0.0, OVER_DESTINATION_HEIGHT + 0.001)
+    assert OVER_DESTINATION_XY == 0.025 and OVER_DESTINATION_HEIGHT == 0.06
+
+
 def test_flat_episodes_are_placings(envs):
     env, placing = envs(ENV_ID), envs("hpc_drake/Placing-v0")
     rng = np.random.default_rng(0)
@@ -48,17 +67,11 @@ def test_flat_episodes_are_placings(envs):
         assert ra == rb
 
 
-def _box_over_destination(obs) -> bool:
-    slices = get_task(TASK).feature_slices
-    box, destination = obs[slices["object_position"]], obs[slices["destination"]]
-    return bool(np.linalg.norm(box[:2] - destination[:2]) < 0.025 and box[2] - scene.BOX_REST_Z < 0.06)
-
-
 def _release_tree():
     """The shipped reaching and grasping, the weights from outside, and a scripted auxiliary over
     the gripper: open as fast as the action allows over the destination, nothing elsewhere."""
     def release(obs):
-        if _box_over_destination(obs):
+        if box_over_destination(obs):
             return np.array([-np.arctanh(0.99)]), np.array([0.01])
         return np.array([0.0]), np.array([1e3])
 
@@ -74,7 +87,7 @@ def test_reaching_holds_the_box_over_the_destination_and_does_not_let_go(envs, s
     for _ in range(60):
         obs, _, terminated, truncated, info = env.step(np.array([1.0, 0.0]))  # all reaching
         assert not (terminated or truncated)
-    assert _box_over_destination(obs) and obs[touch][0] == 1.0 and not info["is_success"]
+    assert box_over_destination(obs) and obs[touch][0] == 1.0 and not info["is_success"]
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -16,8 +16,26 @@ grasping over the destination places about half of them, and a meta-policy can l
 
 from __future__ import annotations
 
+import numpy as np
+
+from hpc_drake.robot import scene
 from hpc_drake.tasks.placing import PlacingTask
 from hpc_drake.tasks.spec import get_task
+
+# "Over the destination", where a scripted release or a switch to grasping acts (the benchmark's
+# and the tests' rule, not the task's success rule): the box centre within this much of the
+# destination in xy, and within this much of its resting height.
+OVER_DESTINATION_XY, OVER_DESTINATION_HEIGHT = 0.025, 0.06  # m, m
+
+
+def box_over_destination(obs) -> bool:
+    """Whether an observation of this task has the box over the destination (the two
+    thresholds above)."""
+    slices = get_task("placing_without_releasing").feature_slices
+    obs = np.asarray(obs)
+    box, destination = obs[slices["object_position"]], obs[slices["destination"]]
+    return bool(np.linalg.norm(box[:2] - destination[:2]) < OVER_DESTINATION_XY
+                and box[2] - scene.BOX_REST_Z < OVER_DESTINATION_HEIGHT)
 
 
 class PlacingWithoutReleasingTask(PlacingTask):
