@@ -183,14 +183,9 @@ class HpcTaskEnv(gym.Env):
         super().reset(seed=seed)
         for _ in range(MAX_RESET_TRIES):
             start = self.task.sample_start(self.np_random)
-            # the bound only skips solves that would fail: the same starts are accepted
-            if not self._reach.may_reach(start.ee_position, start.ee_rotation):
-                continue
             q, residual = self._ik(start.ee_position, start.ee_rotation)
             if residual < IK_TOLERANCE and self.task.samples_reach_target:
-                residual = (self._ik(start.reach_target_position, start.reach_target_rotation)[1]
-                            if self._reach.may_reach(start.reach_target_position,
-                                                     start.reach_target_rotation) else np.inf)
+                residual = self._ik(start.reach_target_position, start.reach_target_rotation)[1]
             if residual < IK_TOLERANCE:
                 break
         else:
@@ -278,7 +273,11 @@ class HpcTaskEnv(gym.Env):
 
     # ---- helpers --------------------------------------------------------------------------------------
     def _ik(self, position, rotation):
-        """(arm q, residual) putting the ee at the pose, from the ready pose's branch."""
+        """(arm q, residual) putting the ee at the pose, from the ready pose's branch; (None, inf)
+        without a solve for a pose beyond the arm's reach (the bound only skips solves that would
+        fail, so the same starts are accepted)."""
+        if not self._reach.may_reach(position, rotation):
+            return None, np.inf
         return solve_ik(self._ik_plant, self._ik_context, *self._ik_args,
                         RigidTransform(RotationMatrix(rotation), position), scene.READY_Q)
 
