@@ -15,7 +15,8 @@ hpc_drake/PlacingWithoutReleasing-v0 in meta mode, deterministic, on the held-ou
 weight w for each w in ORACLE_WEIGHTS) opens the hand as fast as the action allows once the box
 is over the destination (tasks.placing_without_releasing.box_over_destination: within
 OVER_DESTINATION_XY in xy, its centre within OVER_DESTINATION_HEIGHT of its resting height),
-with std ORACLE_STD; elsewhere its std is FREE_STD and its mean 0, so it adds nothing. Written as
+with std RELEASE_STD; elsewhere its std is FREE_STD and its mean 0, so it adds nothing
+(tasks.placing_without_releasing.scripted_release). Written as
 fixed_weights_placing_without_releasing_oracle_release.json.
 
 --scripted: over the scripted reaching and grasping (hpc_drake.systems.scripted) instead of the
@@ -44,7 +45,8 @@ import hpc_drake  # noqa: E402,F401
 from hpc_drake.rl.evaluate import platform_record, write_json  # noqa: E402
 from hpc_drake.rl.publish import DEFAULT_SEED  # noqa: E402
 from hpc_drake.robot import scene  # noqa: E402
-from hpc_drake.tasks.placing_without_releasing import box_over_destination  # noqa: E402
+from hpc_drake.tasks.placing_without_releasing import (FREE_STD, RELEASE_STD, box_over_destination,  # noqa: E402
+                                                     scripted_release)
 from hpc_drake.tasks.spec import get_task  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -53,7 +55,6 @@ from fixed_weights import evaluate_all  # noqa: E402
 TASK = "placing_without_releasing"
 ENV_ID = "hpc_drake/PlacingWithoutReleasing-v0"
 ORACLE_WEIGHTS = (0.05, 0.5)
-ORACLE_STD, FREE_STD = 0.01, 1e3
 CONSTANT = {"all reaching": (1.0, 0.0), "all grasping": (0.0, 1.0), "half and half": (0.5, 0.5)}
 HOLD_STEPS, PROBE_EPISODES = 40, 4
 PROBE_RAISES = (-0.02, 0.0, 0.03, 0.06, 0.1, 0.15, 0.2)  # m
@@ -67,13 +68,8 @@ def oracle_release_tree(primitives=None):
     from hpc_drake.hierarchy import tree_from_sources
     from hpc_drake.systems.tree import AuxiliaryLeaf
 
-    def release(obs):
-        if box_over_destination(obs):
-            return np.array([-np.arctanh(0.99)]), np.array([ORACLE_STD])
-        return np.array([0.0]), np.array([FREE_STD])
-
     node = tree_from_sources(TASK, primitives, "input")
-    return replace(node, auxiliary=AuxiliaryLeaf(TASK, release, "scripted", action_names=("gripper",)))
+    return replace(node, auxiliary=AuxiliaryLeaf(TASK, scripted_release, "scripted", action_names=("gripper",)))
 
 
 def grasping_heights() -> None:
@@ -132,7 +128,7 @@ def main() -> None:
         described = ("the scripted reaching and grasping (hpc_drake.systems.scripted)" if args.scripted
                      else "the shipped reaching and grasping (training/checkpoints/)")
         if args.oracle_release:
-            described += (f", and a scripted auxiliary over the gripper (std {ORACLE_STD} over the destination, "
+            described += (f", and a scripted auxiliary over the gripper (std {RELEASE_STD} over the destination, "
                           f"{FREE_STD} elsewhere) opening the hand")
         write_json(Path(args.json_dir) / f"{name_file}.json", {
             "task": TASK, "env_id": ENV_ID, "episodes": args.episodes, "seed": DEFAULT_SEED,

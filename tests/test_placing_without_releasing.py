@@ -15,7 +15,7 @@ from hpc_drake.robot import scene
 from hpc_drake.systems.tree import AuxiliaryLeaf
 from hpc_drake.tasks import make_task
 from hpc_drake.tasks.placing_without_releasing import (OVER_DESTINATION_HEIGHT, OVER_DESTINATION_XY,
-                                                     box_over_destination)
+                                                     box_over_destination, scripted_release)
 from hpc_drake.tasks.spec import get_task
 
 TASK = "placing_without_releasing"
@@ -70,13 +70,8 @@ def test_flat_episodes_are_placings(envs):
 def _release_tree():
     """The shipped reaching and grasping, the weights from outside, and a scripted auxiliary over
     the gripper: open as fast as the action allows over the destination, nothing elsewhere."""
-    def release(obs):
-        if box_over_destination(obs):
-            return np.array([-np.arctanh(0.99)]), np.array([0.01])
-        return np.array([0.0]), np.array([1e3])
-
     node = tree_from_sources(TASK, None, "input")
-    return replace(node, auxiliary=AuxiliaryLeaf(TASK, release, "scripted", action_names=("gripper",)))
+    return replace(node, auxiliary=AuxiliaryLeaf(TASK, scripted_release, "scripted", action_names=("gripper",)))
 
 
 @pytest.mark.parametrize("seed", SEEDS)

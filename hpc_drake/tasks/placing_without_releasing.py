@@ -38,5 +38,19 @@ def box_over_destination(obs) -> bool:
                 and box[2] - scene.BOX_REST_Z < OVER_DESTINATION_HEIGHT)
 
 
+# The scripted release (the measurement's oracle for the missing motion): over the destination a
+# sure opening command, tanh^-1(-0.99) with std RELEASE_STD; elsewhere mean 0 with std FREE_STD,
+# so that under eq. (2) it adds nothing.
+RELEASE_STD, FREE_STD = 0.01, 1e3
+
+
+def scripted_release(obs) -> tuple[np.ndarray, np.ndarray]:
+    """obs -> the pre-tanh (mean, std) of an auxiliary over the gripper alone that opens the
+    hand as fast as the action allows once the box is over the destination."""
+    if box_over_destination(obs):
+        return np.array([-np.arctanh(0.99)]), np.array([RELEASE_STD])
+    return np.array([0.0]), np.array([FREE_STD])
+
+
 class PlacingWithoutReleasingTask(PlacingTask):
     spec = get_task("placing_without_releasing")
