@@ -88,6 +88,29 @@ def test_replay_sampling_is_seeded_and_restored_by_state_dict():
     assert torch.equal(c.sample(16)["obs"], a.sample(16)["obs"])
 
 
+def test_replay_state_for_checkpoints_views_the_buffer_and_round_trips_through_a_file(tmp_path):
+    buf = ReplayBuffer(3, 2, 10, seed=0)
+    for t in range(7):
+        buf.add([t, -t, 2 * t], [t, 1], float(t), [t + 1, 0, 0], False, t == 6)
+    viewed = buf.state_dict(copy=False)["data"]
+    # no copy: the tensors are the buffer's own memory, the first `size` rows of it
+    assert all(isinstance(v, torch.Tensor) for v in viewed.values())
+    assert np.shares_memory(viewed["obs"].numpy(), buf.obs) and viewed["obs"].shape == (7, 3)
+    copied = buf.state_dict()["data"]
+    assert not np.shares_memory(copied["obs"], buf.obs)
+    # the trainer's file (tensors, read back memory-mapped) and the older one (numpy arrays) restore alike
+    torch.save({"buffer": buf.state_dict(copy=False)}, tmp_path / "tensors.pt")
+    torch.save({"buffer": buf.state_dict()}, tmp_path / "arrays.pt")
+    for name in ("tensors.pt", "arrays.pt"):
+        state = torch.load(tmp_path / name, map_location="cpu", weights_only=False, mmap=True)
+        restored = ReplayBuffer(3, 2, 10, seed=5)
+        restored.load_state_dict(state["buffer"])
+        for field in ("obs", "action", "reward", "next_obs", "done", "discount"):
+            np.testing.assert_array_equal(getattr(restored, field), getattr(buf, field))
+        assert restored.rng.bit_generator.state == buf.rng.bit_generator.state
+        assert (restored.ptr, restored.size) == (buf.ptr, buf.size)
+
+
 def _three_step_episode(buf, end):
     # rewards 1, 2, 3, 4; observations 0..4; the 4th step ends the episode
     for t in range(4):

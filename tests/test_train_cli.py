@@ -2,9 +2,11 @@
 
 import argparse
 import csv
+import gc
 import json
 import math
 import shutil
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -13,7 +15,8 @@ import torch
 
 from hpc_drake.rl import evaluate, train
 from hpc_drake.rl.config import ConfigError, load_config
-from hpc_drake.rl.trainer import CHECKPOINT_NAME, Trainer, config_differences, train_episode_seed
+from hpc_drake.rl.trainer import (CHECKPOINT_NAME, Trainer, config_differences, read_training_checkpoint,
+                                  train_episode_seed)
 
 SMALL = """
 [env]
@@ -49,7 +52,7 @@ def _train(argv) -> int:
 
 
 def _state(run_dir):
-    return torch.load(run_dir / CHECKPOINT_NAME, weights_only=False)
+    return read_training_checkpoint(run_dir / CHECKPOINT_NAME)  # as --resume reads it
 
 
 def _csv_rows(run_dir):
@@ -169,6 +172,24 @@ def test_resume_gives_the_same_run_as_training_straight(config_path, tmp_path):
     actor_mean = a["agent"]["actor"]["normalizer.mean"]
     assert not torch.equal(actor_mean, torch.zeros(3))
     assert torch.equal(actor_mean, a["agent"]["critic"]["normalizer.mean"])
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="reads the process's mappings (Linux)")
+def test_a_resumed_trainer_keeps_no_mapping_of_its_checkpoint(config_path, tmp_path):
+    # the checkpoint is read memory-mapped (its replay buffer is copied from the file, not into
+    # memory of its own first); nothing may keep the file mapped after the resume, or a replaced
+    # checkpoint would stay on disk for the run's life
+    run = tmp_path / "run"
+    assert _train([config_path, "--out", run, "--steps", 150]) == 0
+    config = load_config(config_path)
+    config.train.out_dir, config.train.total_steps = run, 300
+    trainer = Trainer(config, resume=True)
+    try:
+        assert trainer.env_steps == 150 and len(trainer.buffer) == 149  # n_step 2: the latest step waits
+        gc.collect()
+        assert str(run / CHECKPOINT_NAME) not in Path("/proc/self/maps").read_text()
+    finally:
+        trainer.close()
 
 
 def test_exported_policy_evaluates_through_the_cli(config_path, tmp_path, capsys):
@@ -315,7 +336,7 @@ def test_held_warmup_actions_come_in_blocks_and_resume_mid_block(tmp_path):
     assert _train([config, "--out", resumed, "--resume", "--steps", 300]) == 0
     a, b = _state(straight), _state(resumed)
     _assert_same_tensors(a["buffer"], b["buffer"], "buffer")
-    actions = a["buffer"]["data"]["action"][:200]  # the first episode (200 steps)
+    actions = a["buffer"]["data"]["action"][:200].numpy()  # the first episode (200 steps)
     blocks = [actions[i:i + 7] for i in range(0, 200, 7)]
     assert all(np.all(block == block[0]) for block in blocks)
     assert not np.array_equal(blocks[0][0], blocks[1][0])

@@ -98,8 +98,17 @@ class ReplayBuffer:
         return obs.mean(0), obs.std(0)
 
     # -- checkpoints -------------------------------------------------------------------
-    def state_dict(self) -> dict:
+    def state_dict(self, copy: bool = True) -> dict:
+        """The stored transitions and the sampling state. copy=False hands torch tensors that view
+        the buffer's own arrays, for torch.save to write straight from them (the trainer's
+        checkpoints): pickled numpy arrays are copied on the way out several times over (a humanoid
+        run's 7e5 transitions, a 2.8 GB file, took 12-16 GB while saving; two runs saving at once
+        ran this 24 GB machine out of memory)."""
         n = self.size
+        if copy:
+            data = {name: getattr(self, name)[:n].copy() for name in FIELDS}
+        else:
+            data = {name: torch.from_numpy(getattr(self, name)[:n]) for name in FIELDS}
         return {
             "capacity": self.capacity,
             "obs_dim": self.obs_dim,
@@ -108,7 +117,7 @@ class ReplayBuffer:
             "gamma": self.gamma,
             "ptr": self.ptr,
             "size": n,
-            "data": {name: getattr(self, name)[:n].copy() for name in FIELDS},
+            "data": data,
             "rng": self.rng.bit_generator.state,
             "pending": list(self._pending),
         }
@@ -121,6 +130,7 @@ class ReplayBuffer:
                 )
         self.ptr, self.size = int(state["ptr"]), int(state["size"])
         for name in FIELDS:
-            getattr(self, name)[: self.size] = state["data"][name]
+            values = state["data"][name]  # numpy arrays, or tensors (state_dict(copy=False))
+            getattr(self, name)[: self.size] = values.numpy() if isinstance(values, torch.Tensor) else values
         self.rng.bit_generator.state = state["rng"]
         self._pending = deque(state["pending"])

@@ -23,6 +23,7 @@ taken at any step, and a resumed run equals an uninterrupted one on one thread.
 
 from __future__ import annotations
 
+import copy
 import fcntl
 import json
 import math
@@ -174,7 +175,14 @@ def read_training_checkpoint(path: Path) -> dict:
 
     try:
         # our own file, holding numpy arrays and RNG tuples: a full (trusted) unpickle
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        # mmap: the buffer's tensors are read from the file as they are copied into the buffer,
+        # not first into memory of their own (checkpoints written before them hold numpy arrays,
+        # which load as before)
+        state = torch.load(path, map_location="cpu", weights_only=False, mmap=True)
+        if isinstance(state, dict) and "agent" in state:
+            # the agent's tensors in memory: the optimizers keep the loaded ones as their state,
+            # which would otherwise hold the file mapped (and on disk once replaced) for the run's life
+            state["agent"] = copy.deepcopy(state["agent"])
     except (EOFError, RuntimeError, pickle.UnpicklingError, zipfile.BadZipFile, OSError, ValueError,
             AttributeError, ModuleNotFoundError) as error:
         detail = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
@@ -476,7 +484,7 @@ class Trainer:
             "format": CHECKPOINT_FORMAT,
             "config": self.config.to_dict(),
             "agent": self.agent.state_dict(),
-            "buffer": self.buffer.state_dict(),
+            "buffer": self.buffer.state_dict(copy=False),  # written straight from the buffer's arrays
             "rng": {
                 "python": random.getstate(),
                 "numpy": np.random.get_state(),
