@@ -1,11 +1,13 @@
 """One SAC gradient step: ours against stable-baselines3's, and against our update before its rewrite.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/learner_speed.py [--rounds 7] [--steps 30]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/learner_speed.py [--rounds 7] [--steps 30] [--humanoid]
 
 Cases, networks [256, 256], batch 256, one thread:
   flat    SAC at obs 20 / action 7 (a level-1 skill's sizes; issue 18's comparison)
   picking meta-SAC built as the trainer builds it from training/configs/picking.toml (n_step 3,
           normalised observations), observation and action sizes read from its env (23 / 2)
+  humanoid (--humanoid) the humanoid primitives' SAC from training/configs/humanoid_run.toml, at
+          its env's sizes (348 / 17): their training runs spend nearly all their time here
 Contenders, each timed as one update on a freshly sampled batch (SB3's `train` samples its own
 buffer too):
   ours    SAC.update as it is
@@ -47,6 +49,7 @@ from hpc_drake.rl.replay import ReplayBuffer  # noqa: E402
 from hpc_drake.rl.sac import SAC, SACConfig  # noqa: E402
 
 PICKING_CONFIG = ROOT / "training" / "configs" / "picking.toml"
+HUMANOID_CONFIG = ROOT / "training" / "configs" / "humanoid_run.toml"
 
 
 # -- our update before its rewrite (the same maths; see the module docstring) ----------------
@@ -141,27 +144,37 @@ def _sb3(obs_dim: int, act_dim: int):
     return lambda: model.train(gradient_steps=1, batch_size=256)
 
 
-def cases() -> dict[str, dict]:
-    """case -> {contender: a function running one gradient step}."""
+def _config_case(path: Path, simplex: bool) -> tuple[str, dict]:
+    """A trainer-built agent of this config at its env's sizes: (sizes label, contenders)."""
     from hpc_drake.rl.config import load_config
     from hpc_drake.rl.envutil import box_dim, make_env
     from hpc_drake.rl.trainer import make_agent
 
+    config = load_config(path)
+    env = make_env(config.env.id, config.env.kwargs)
+    obs_dim = box_dim(env.observation_space, "observation", config.env.id)
+    act_dim = box_dim(env.action_space, "action", config.env.id)
+    env.close()
+    buffer = _filled_buffer(obs_dim, act_dim, config.algo.n_step, simplex=simplex)
+    make = lambda: make_agent(config, obs_dim, act_dim)  # noqa: E731
+    return f"obs {obs_dim} / act {act_dim}", {
+        "ours": _ours(make, buffer, False), "before": _ours(make, buffer, True), "sb3": _sb3(obs_dim, act_dim)}
+
+
+def cases(humanoid: bool = False) -> dict[str, dict]:
+    """case -> {contender: a function running one gradient step}; humanoid: also the humanoid
+    primitives' SAC (training/configs/humanoid_run.toml), whose training runs are all update."""
     out = {}
     flat = _filled_buffer(20, 7, 1, simplex=False)
     make_flat = lambda: SAC(20, 7, SACConfig(hidden_sizes=[256, 256], batch_size=256))  # noqa: E731
     out["flat SAC, obs 20 / act 7"] = {"ours": _ours(make_flat, flat, False), "before": _ours(make_flat, flat, True),
                                        "sb3": _sb3(20, 7)}
 
-    config = load_config(PICKING_CONFIG)
-    env = make_env(config.env.id, config.env.kwargs)
-    obs_dim = box_dim(env.observation_space, "observation", config.env.id)
-    act_dim = box_dim(env.action_space, "action", config.env.id)
-    env.close()
-    meta = _filled_buffer(obs_dim, act_dim, config.algo.n_step, simplex=True)
-    make_meta = lambda: make_agent(config, obs_dim, act_dim)  # noqa: E731
-    out[f"picking meta-SAC, obs {obs_dim} / act {act_dim}"] = {
-        "ours": _ours(make_meta, meta, False), "before": _ours(make_meta, meta, True), "sb3": _sb3(obs_dim, act_dim)}
+    sizes, fns = _config_case(PICKING_CONFIG, simplex=True)
+    out[f"picking meta-SAC, {sizes}"] = fns
+    if humanoid:
+        sizes, fns = _config_case(HUMANOID_CONFIG, simplex=False)
+        out[f"humanoid SAC, {sizes}"] = fns
     return {case: {k: f for k, f in fns.items() if f is not None} for case, fns in out.items()}
 
 
@@ -172,11 +185,11 @@ def _cpu_ms(step, n: int) -> float:
     return (time.process_time() - start) / n * 1e3
 
 
-def measure(rounds: int = 7, steps: int = 30) -> list[tuple[str, dict[str, float]]]:
+def measure(rounds: int = 7, steps: int = 30, humanoid: bool = False) -> list[tuple[str, dict[str, float]]]:
     """(case, {contender: median ms}) after printing each case's rounds."""
     torch.set_num_threads(1)
     results = []
-    for case, fns in cases().items():
+    for case, fns in cases(humanoid).items():
         for f in fns.values():
             _cpu_ms(f, 10)  # warm up (and Adam's state)
         times = {k: [] for k in fns}
@@ -212,12 +225,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--steps", type=int, default=30, help="gradient steps per contender and round")
+    parser.add_argument("--humanoid", action="store_true",
+                        help="also the humanoid primitives' SAC (obs 348 / act 17, humanoid_run.toml)")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; torch {torch.__version__}, one thread")
     ms = matmul_ms()
     print(f"one 256 x 256 x 256 matrix product: {ms:.2f} ms ({2 * 256**3 / ms / 1e6:.0f} GFLOP/s); "
           f"the 16 of a gradient step: {16 * ms:.1f} ms")
-    measure(args.rounds, args.steps)
+    measure(args.rounds, args.steps, args.humanoid)
     return 0
 
 
