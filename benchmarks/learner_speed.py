@@ -1,6 +1,7 @@
 """One SAC gradient step: ours against stable-baselines3's, and against our update before its rewrite.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/learner_speed.py [--rounds 7] [--steps 30] [--humanoid]
+        [--compiled]
 
 Cases, networks [256, 256], batch 256, one thread:
   flat    SAC at obs 20 / action 7 (a level-1 skill's sizes; issue 18's comparison)
@@ -15,6 +16,7 @@ buffer too):
           zero_grad, optimizer.step(), each logged scalar its own .item()); the same operations
           in the same order otherwise: tests/test_sac.py checks that both give bit-identical
           parameters and losses
+  compiled (--compiled) ours with the actor and both critics torch.compile'd (inductor, static shapes)
   sb3     stable-baselines3's SAC.train(gradient_steps=1) on an env of the same sizes (plain
           SAC: at picking's sizes it stands for the same network sizes only), when installed
           (pip install stable-baselines3; it is the `bench` extra)
@@ -110,13 +112,24 @@ def _filled_buffer(obs_dim: int, act_dim: int, n_step: int, simplex: bool) -> Re
     return buffer
 
 
-def _ours(make_agent, buffer: ReplayBuffer, before: bool):
+def _ours(make_agent, buffer: ReplayBuffer, before: bool, compiled: bool = False):
     agent = make_agent()
     if agent.config.normalize_obs:
         agent.set_observation_statistics(*buffer.observation_statistics())
+    if compiled:  # the same update over torch.compile'd networks (inductor; compiled at the first steps)
+        for name in ("actor", "critic", "critic_target"):
+            setattr(agent, name, torch.compile(getattr(agent, name), dynamic=False))
     if before:
         return lambda: reference_update(agent, buffer.sample(256))
     return lambda: agent.update(buffer.sample(256))
+
+
+def _contenders(make_agent, buffer: ReplayBuffer, obs_dim: int, act_dim: int, compiled: bool) -> dict:
+    fns = {"ours": _ours(make_agent, buffer, False), "before": _ours(make_agent, buffer, True),
+           "sb3": _sb3(obs_dim, act_dim)}
+    if compiled:
+        fns["compiled"] = _ours(make_agent, buffer, False, compiled=True)
+    return fns
 
 
 def _sb3(obs_dim: int, act_dim: int):
@@ -144,7 +157,7 @@ def _sb3(obs_dim: int, act_dim: int):
     return lambda: model.train(gradient_steps=1, batch_size=256)
 
 
-def _config_case(path: Path, simplex: bool) -> tuple[str, dict]:
+def _config_case(path: Path, simplex: bool, compiled: bool) -> tuple[str, dict]:
     """A trainer-built agent of this config at its env's sizes: (sizes label, contenders)."""
     from hpc_drake.rl.config import load_config
     from hpc_drake.rl.envutil import box_dim, make_env
@@ -157,23 +170,22 @@ def _config_case(path: Path, simplex: bool) -> tuple[str, dict]:
     env.close()
     buffer = _filled_buffer(obs_dim, act_dim, config.algo.n_step, simplex=simplex)
     make = lambda: make_agent(config, obs_dim, act_dim)  # noqa: E731
-    return f"obs {obs_dim} / act {act_dim}", {
-        "ours": _ours(make, buffer, False), "before": _ours(make, buffer, True), "sb3": _sb3(obs_dim, act_dim)}
+    return f"obs {obs_dim} / act {act_dim}", _contenders(make, buffer, obs_dim, act_dim, compiled)
 
 
-def cases(humanoid: bool = False) -> dict[str, dict]:
+def cases(humanoid: bool = False, compiled: bool = False) -> dict[str, dict]:
     """case -> {contender: a function running one gradient step}; humanoid: also the humanoid
-    primitives' SAC (training/configs/humanoid_run.toml), whose training runs are all update."""
+    primitives' SAC (training/configs/humanoid_run.toml), whose training runs are all update;
+    compiled: also our update over torch.compile'd networks."""
     out = {}
     flat = _filled_buffer(20, 7, 1, simplex=False)
     make_flat = lambda: SAC(20, 7, SACConfig(hidden_sizes=[256, 256], batch_size=256))  # noqa: E731
-    out["flat SAC, obs 20 / act 7"] = {"ours": _ours(make_flat, flat, False), "before": _ours(make_flat, flat, True),
-                                       "sb3": _sb3(20, 7)}
+    out["flat SAC, obs 20 / act 7"] = _contenders(make_flat, flat, 20, 7, compiled)
 
-    sizes, fns = _config_case(PICKING_CONFIG, simplex=True)
+    sizes, fns = _config_case(PICKING_CONFIG, simplex=True, compiled=compiled)
     out[f"picking meta-SAC, {sizes}"] = fns
     if humanoid:
-        sizes, fns = _config_case(HUMANOID_CONFIG, simplex=False)
+        sizes, fns = _config_case(HUMANOID_CONFIG, simplex=False, compiled=compiled)
         out[f"humanoid SAC, {sizes}"] = fns
     return {case: {k: f for k, f in fns.items() if f is not None} for case, fns in out.items()}
 
@@ -185,11 +197,12 @@ def _cpu_ms(step, n: int) -> float:
     return (time.process_time() - start) / n * 1e3
 
 
-def measure(rounds: int = 7, steps: int = 30, humanoid: bool = False) -> list[tuple[str, dict[str, float]]]:
+def measure(rounds: int = 7, steps: int = 30, humanoid: bool = False,
+            compiled: bool = False) -> list[tuple[str, dict[str, float]]]:
     """(case, {contender: median ms}) after printing each case's rounds."""
     torch.set_num_threads(1)
     results = []
-    for case, fns in cases(humanoid).items():
+    for case, fns in cases(humanoid, compiled).items():
         for f in fns.values():
             _cpu_ms(f, 10)  # warm up (and Adam's state)
         times = {k: [] for k in fns}
@@ -201,6 +214,8 @@ def measure(rounds: int = 7, steps: int = 30, humanoid: bool = False) -> list[tu
         for name, v in times.items():
             print(f"  {name:>6}: median {med[name]:6.2f} ms, min {min(v):6.2f} ms")
         ratios = [f"ours / before = {med['ours'] / med['before']:.2f}"]
+        if "compiled" in med:
+            ratios.append(f"compiled / ours = {med['compiled'] / med['ours']:.2f}")
         if "sb3" in med:
             ratios.append(f"ours / sb3 = {med['ours'] / med['sb3']:.2f} (goal <= 0.5), "
                           f"before / sb3 = {med['before'] / med['sb3']:.2f}")
@@ -227,12 +242,14 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=30, help="gradient steps per contender and round")
     parser.add_argument("--humanoid", action="store_true",
                         help="also the humanoid primitives' SAC (obs 348 / act 17, humanoid_run.toml)")
+    parser.add_argument("--compiled", action="store_true",
+                        help="also our update over torch.compile'd networks (about 30 s to compile a case)")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; torch {torch.__version__}, one thread")
     ms = matmul_ms()
     print(f"one 256 x 256 x 256 matrix product: {ms:.2f} ms ({2 * 256**3 / ms / 1e6:.0f} GFLOP/s); "
           f"the 16 of a gradient step: {16 * ms:.1f} ms")
-    measure(args.rounds, args.steps, args.humanoid)
+    measure(args.rounds, args.steps, args.humanoid, args.compiled)
     return 0
 
 
