@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from hpc_drake.rl.replay import ReplayBuffer
+from hpc_drake.rl.replay import FIELDS, ReplayBuffer
 from hpc_drake.rl.sac import (
     SAC,
     SACConfig,
@@ -105,7 +105,7 @@ def test_replay_state_for_checkpoints_views_the_buffer_and_round_trips_through_a
         state = torch.load(tmp_path / name, map_location="cpu", weights_only=False, mmap=True)
         restored = ReplayBuffer(3, 2, 10, seed=5)
         restored.load_state_dict(state["buffer"])
-        for field in ("obs", "action", "reward", "next_obs", "done", "discount"):
+        for field in FIELDS:
             np.testing.assert_array_equal(getattr(restored, field), getattr(buf, field))
         assert restored.rng.bit_generator.state == buf.rng.bit_generator.state
         assert (restored.ptr, restored.size) == (buf.ptr, buf.size)
