@@ -3,6 +3,8 @@ fixed-weights sweep over stand-in primitives, the figures and summary it writes,
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ import hpc_drake  # noqa: F401  (registers the envs)
 from hpc_drake.experiments import jog_failure
 
 JOG = "hpc_drake/CheetahJog-v0"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_overlap_coefficient_by_hand():
@@ -37,7 +40,7 @@ def test_fixed_weights_put_one_minus_w_on_walking_and_w_on_running():
 
 
 def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_path):
-    result, runs, samples = jog_failure.measure([], None, JOG, episodes=1, seed=7, weights=(0.0, 0.5, 1.0),
+    result, runs, samples = jog_failure.measure([], [], JOG, episodes=1, seed=7, weights=(0.0, 0.5, 1.0),
                                                 env_kwargs={"primitives": "placeholder", "max_episode_steps": 6},
                                                 log=lambda line: None)
     assert [row["w_run"] for row in result["speed_vs_weight"]] == [0.0, 0.5, 1.0]
@@ -70,7 +73,7 @@ def test_the_sweep_over_stand_in_primitives_writes_its_figures_and_summary(tmp_p
 def test_a_walker_blend_that_falls_is_counted_and_shown(tmp_path):
     """The walker can fall: the placeholder primitives' zero-mean blend (zero torque) collapses
     it, which the healthy termination ends before the 300-step limit (67 steps from seed 7)."""
-    result, _, _ = jog_failure.measure([], None, "hpc_drake/WalkerJog-v0", episodes=1, seed=7, weights=(0.0, 1.0),
+    result, _, _ = jog_failure.measure([], [], "hpc_drake/WalkerJog-v0", episodes=1, seed=7, weights=(0.0, 1.0),
                                        env_kwargs={"primitives": "placeholder", "max_episode_steps": 300},
                                        log=lambda line: None)
     for row in result["speed_vs_weight"]:
@@ -79,8 +82,45 @@ def test_a_walker_blend_that_falls_is_counted_and_shown(tmp_path):
     assert "| 1/1 |" in (tmp_path / "summary.md").read_text()
 
 
+def test_over_seeds_gives_the_mean_and_the_95_percent_t_interval_of_the_seeds():
+    records = {f"seed_{k}": {"speed": {"mean": v}, "mean_return": r, "falls": f}
+               for k, (v, r, f) in enumerate([(1.0, 10.0, 0), (2.0, 20.0, 1), (3.0, 30.0, 2)])}
+    o = jog_failure.over_seeds(records)
+    # three seeds: t(2) = 4.303, sample std 1 (speeds) and 10 (returns), over sqrt(3)
+    assert o["seeds"] == ["seed_0", "seed_1", "seed_2"] and o["falls"] == 3
+    assert o["speed_mean"] == pytest.approx(2.0) and o["speed_ci95"] == pytest.approx(4.303 / 3 ** 0.5)
+    assert o["return_mean"] == pytest.approx(20.0) and o["return_ci95"] == pytest.approx(43.03 / 3 ** 0.5)
+    one = jog_failure.over_seeds({"seed_0": records["seed_0"]})
+    assert one["speed_mean"] == 1.0 and one["speed_ci95"] == 0.0
+    assert jog_failure.best_of(records) == "seed_2" and jog_failure.best_of({}) is None
+
+
+def test_several_flat_checkpoints_are_each_measured_and_summed_over(tmp_path):
+    """Two flat policies (the shipped walker primitives stand in for two flat jog seeds): each
+    gets its row, the best by return feeds the joint-velocity comparison, and the summary has
+    the over-seeds row with its interval."""
+    flats = [ROOT / "training/checkpoints/walker_walk", ROOT / "training/checkpoints/walker_run"]
+    result, runs, samples = jog_failure.measure([], flats, "hpc_drake/WalkerJog-v0", episodes=1, seed=7,
+                                                weights=(0.0, 1.0),
+                                                env_kwargs={"primitives": "placeholder", "max_episode_steps": 20},
+                                                log=lambda line: None)
+    assert list(result["flat"]) == ["walker_walk", "walker_run"]
+    returns = {name: r["mean_return"] for name, r in result["flat"].items()}
+    assert result["best_flat"] == max(returns, key=returns.get)
+    np.testing.assert_array_equal(samples["flat SAC jog"], runs[f"flat SAC {result['best_flat']}"]["joint_velocities"])
+    o = result["over_seeds"]["flat"]
+    assert o["speeds"] == [result["flat"][k]["speed"]["mean"] for k in ("walker_walk", "walker_run")]
+    assert o["speed_mean"] == pytest.approx(np.mean(o["speeds"])) and o["speed_ci95"] > 0
+    assert "meta" not in result["over_seeds"]
+    jog_failure.write_summary(result, tmp_path / "summary.md", "the command")
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| flat SAC walker_walk |" in summary and "| flat SAC walker_run |" in summary
+    assert f"| flat SAC | walker_walk, walker_run | {o['speed_mean']:.2f} +- {o['speed_ci95']:.2f} |" in summary
+
+
 @pytest.mark.parametrize("argv, match", [
     (["--meta", "no/such/dir"], "no/such/dir: not a policy checkpoint"),
+    (["--flat", str(ROOT / "training/checkpoints/walker_walk"), "no/flat/seed"], "no/flat/seed: not a policy checkpoint"),
     (["--weights", "0,0.5"], "--weights must lie in [0, 1] and include 0 and 1"),
     (["--weights", "0,x,1"], "--weights must be comma-separated numbers"),
     (["--episodes", "0"], "episodes must be a whole number >= 1"),

@@ -1,6 +1,6 @@
 """The paper's failure case measured: can a meta-policy compose walking and running into a jog?
 
-    python -m hpc_drake.experiments.jog_failure --meta RUN/best [RUN/best ...] [--flat RUN/best]
+    python -m hpc_drake.experiments.jog_failure --meta RUN/best [RUN/best ...] [--flat RUN/best [RUN/best ...]]
         [--env hpc_drake/CheetahJog-v0] [--episodes 5] [--seed 100000] [--weights W,W,...]
         [--out training/experiments/humanoid]
 
@@ -17,14 +17,15 @@ and the run's):
    meta env replays the flat primitive exactly there, a test in tests/test_cheetah.py).
 2. each trained jog meta-policy (--meta, one per training seed): its speed and return over
    the episodes, and its first episode's speed and weights per step.
-3. the flat SAC jog (--flat), trained on the same env without primitives: the jog that the
-   composition is read against (what a jog needs).
+3. each flat SAC jog (--flat, one per training seed), trained on the same env without
+   primitives: the jog that the composition is read against (what a jog needs).
+   Over the training seeds of each kind: the mean speed and return with their 95% t-intervals.
 4. the actuated joints' velocities over every step of the walk (w = 0), the run (w = 1), the
-   best meta-policy (highest mean return) and the flat jog, and the overlap of each
-   distribution with the flat jog's (the overlap coefficient: the sum over bins of the smaller
-   of two normalised histograms; 1 = the same distribution, 0 = disjoint).
+   best meta-policy and the best flat jog (highest mean return of each kind), and the overlap
+   of each distribution with that flat jog's (the overlap coefficient: the sum over bins of
+   the smaller of two normalised histograms; 1 = the same distribution, 0 = disjoint).
 5. the gaits: the first held-out episode of the walk, the run, the best meta-policy and the
-   flat jog rendered, a frame every GAIT_FRAME_EVERY s (hpc_drake.frames).
+   best flat jog rendered, a frame every GAIT_FRAME_EVERY s (hpc_drake.frames).
 Writes OUT/jog_failure.json (every number above, the commands' inputs, the platform),
 OUT/speed_vs_weight.png, OUT/jog_episode.png, OUT/joint_velocities.png, OUT/gaits.png and
 OUT/summary.md.
@@ -38,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hpc_drake.experiments.plot import mean_and_ci, mean_cell
 from hpc_drake.rl.evaluate import (check_episodes_and_seed, check_writable, checkpoint_policy,
                                    load_checkpoint_and_env, platform_record, speed_summary, write_json)
 from hpc_drake.rl.envutil import make_env
@@ -48,6 +50,7 @@ DEFAULT_SEED = 100_000  # held out: publish's evaluation seeds
 HISTOGRAM_BINS = 60
 DEFAULT_WEIGHTS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.975, 0.99, 1.0)
 SMOOTHING_S = 1.0  # the speed trace's moving average (a stride is a fraction of a second)
+FLAT_LINE_STYLES = ("-", "--", ":", "-.")  # the flat jogs' speed traces, all black, one style a seed
 
 
 def joint_velocity_columns(env) -> tuple[list[int], list[str]]:
@@ -139,6 +142,24 @@ def summarise(run: dict) -> dict:
     return record
 
 
+def over_seeds(records: dict) -> dict:
+    """The training seeds' records (name -> summarise's record) summed up: each seed's mean speed
+    and return, their mean over the seeds and its 95% t-interval's half-width (0 for one seed),
+    and the falls over every episode."""
+    speeds = [r["speed"]["mean"] for r in records.values()]
+    returns = [r["mean_return"] for r in records.values()]
+    speed, speed_ci = mean_and_ci(speeds)
+    ret, ret_ci = mean_and_ci(returns)
+    return {"seeds": list(records), "speeds": speeds, "returns": returns, "speed_mean": float(speed),
+            "speed_ci95": float(speed_ci), "return_mean": float(ret), "return_ci95": float(ret_ci),
+            "falls": int(sum(r["falls"] for r in records.values()))}
+
+
+def best_of(records: dict) -> str | None:
+    """The name of the record with the highest mean return (None when there is none)."""
+    return max(records, key=lambda name: records[name]["mean_return"]) if records else None
+
+
 def overlap_coefficient(a: np.ndarray, b: np.ndarray, edges: np.ndarray) -> float:
     """sum_bins min(p_a, p_b) of the two samples' normalised histograms over `edges`."""
     pa = np.histogram(a, edges)[0] / max(len(a), 1)
@@ -175,9 +196,15 @@ def plot_speed_vs_weight(result: dict, path: Path) -> None:
     for i, (name, meta) in enumerate(result["meta"].items()):
         ax.plot(meta["mean_weights"][-1], meta["speed"]["mean"], marker="*", markersize=13, linestyle="none",
                 color=f"C{i + 1}", label=f"meta-policy {name} (its mean run weight)")
-    if result.get("flat"):
-        ax.axhline(result["flat"]["speed"]["mean"], color="k", linewidth=1.2, linestyle="-.",
-                   label="flat SAC jog's speed")
+    if result["flat"]:
+        flat = result["over_seeds"]["flat"]
+        seeds = len(flat["seeds"])
+        ax.axhline(flat["speed_mean"], color="k", linewidth=1.2, linestyle="-.",
+                   label=f"flat SAC jog's speed ({seeds} seed{'s' if seeds > 1 else ''}"
+                         + (", ± 95% t-interval)" if seeds > 1 else ")"))
+        if seeds > 1:
+            ax.axhspan(flat["speed_mean"] - flat["speed_ci95"], flat["speed_mean"] + flat["speed_ci95"],
+                       color="k", alpha=0.1, linewidth=0)
     for label, v, style in (("walk target", targets["walk"], ":"), ("jog target", targets["jog"], "--"),
                             ("run target", targets["run"], ":")):
         ax.axhline(v, color="grey", linestyle=style, linewidth=1)
@@ -210,10 +237,12 @@ def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -
     for i, (name, run) in enumerate(episodes.items()):
         v = np.asarray(run["velocities"][0])
         t = (np.arange(len(v)) + 1) * period
-        color = "k" if name == "flat SAC" else f"C{i}"
+        flat = name.startswith("flat SAC")
+        color = "k" if flat else f"C{i}"
         top.plot(t, v, color=color, alpha=0.15, linewidth=0.6)
         smooth = moving_average(v, n)
-        top.plot(t[len(t) - len(smooth):], smooth, color=color, linewidth=1.6, label=name)
+        top.plot(t[len(t) - len(smooth):], smooth, color=color, linewidth=1.6, label=name,
+                 linestyle=FLAT_LINE_STYLES[i % len(FLAT_LINE_STYLES)] if flat else "-")
         if len(run["weights"][0]):
             w = run["weights"][0][:, -1]
             if i == 0:  # the steps' own weights of one policy: they change within a stride
@@ -261,7 +290,7 @@ def plot_joint_velocities(samples: dict[str, np.ndarray], names: list[str], over
 
 
 # ---- the measurement ---------------------------------------------------------------------------------
-def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weights=DEFAULT_WEIGHTS, env_kwargs=None,
+def measure(meta_dirs, flat_dirs, env_id: str, episodes: int, seed: int, weights=DEFAULT_WEIGHTS, env_kwargs=None,
             log=print) -> tuple:
     """Run every measurement of the module doc; (result JSON, per-step runs, joint-velocity
     samples). env_kwargs: more kwargs of the fixed-weights env (e.g. primitives)."""
@@ -270,7 +299,8 @@ def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weights=
     columns, joint_names = joint_velocity_columns(env)
     targets = base.gait_targets
     result = {"env_id": env_id, "policy_period": base.policy_period, "episodes": episodes, "seed": seed, "targets": targets,
-              "primitives": list(base.primitive_names), "joints": joint_names, "speed_vs_weight": [], "meta": {}}
+              "primitives": list(base.primitive_names), "joints": joint_names, "speed_vs_weight": [], "meta": {},
+              "flat": {}}
     runs = {}
     try:
         for w_run in weights:
@@ -289,17 +319,20 @@ def measure(meta_dirs, flat_dir, env_id: str, episodes: int, seed: int, weights=
         result["meta"][name] = {"checkpoint": str(directory), **summarise(runs[name])}
         log(f"  meta {name}: speed {result['meta'][name]['speed']['mean']:.2f} m/s, "
             f"return {result['meta'][name]['mean_return']:.0f}, weights {result['meta'][name]['mean_weights']}")
-    if flat_dir is not None:
-        runs["flat SAC"] = _run_checkpoint(flat_dir, episodes, seed)
-        result["flat"] = {"checkpoint": str(flat_dir), **summarise(runs["flat SAC"])}
-        log(f"  flat: speed {result['flat']['speed']['mean']:.2f} m/s, return {result['flat']['mean_return']:.0f}")
-    best = max(result["meta"], key=lambda name: result["meta"][name]["mean_return"]) if result["meta"] else None
-    result["best_meta"] = best
+    for directory in flat_dirs:
+        name = _run_name(directory)
+        runs[f"flat SAC {name}"] = _run_checkpoint(directory, episodes, seed)
+        result["flat"][name] = {"checkpoint": str(directory), **summarise(runs[f"flat SAC {name}"])}
+        log(f"  flat {name}: speed {result['flat'][name]['speed']['mean']:.2f} m/s, "
+            f"return {result['flat'][name]['mean_return']:.0f}")
+    result["over_seeds"] = {kind: over_seeds(result[kind]) for kind in ("meta", "flat") if result[kind]}
+    best, best_flat = best_of(result["meta"]), best_of(result["flat"])
+    result["best_meta"], result["best_flat"] = best, best_flat
     samples = {"walk": runs["walk"]["joint_velocities"], "run": runs["run"]["joint_velocities"]}  # w = 0, 1
     if best is not None:
         samples[f"meta {best}"] = runs[best]["joint_velocities"]
-    if flat_dir is not None:
-        samples["flat SAC jog"] = runs["flat SAC"]["joint_velocities"]
+    if best_flat is not None:
+        samples["flat SAC jog"] = runs[f"flat SAC {best_flat}"]["joint_velocities"]
         result["joint_velocity_overlap_with_flat_jog"] = {
             label: {joint: overlap_coefficient(s[:, j], samples["flat SAC jog"][:, j], joint_edges(samples, j))
                     for j, joint in enumerate(joint_names)}
@@ -385,13 +418,24 @@ def write_summary(result: dict, path: Path, command: str) -> None:
         lines.append(f"| meta-SAC {name} | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f}"
                      f" | {m['mean_return']:.0f} ({m['std_return']:.0f}) | {_duration(m, period)} | {_falls(m, n)} | "
                      f"{m['mean_weights'][-1]:.2f} (std {m['weights_std'][-1]:.2f}) | {m['mean_precision_share'][-1]:.2f} |")
-    if result.get("flat"):
-        f, s = result["flat"], result["flat"]["speed"]
-        lines.append(f"| flat SAC | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f} | "
+    for name, f in result["flat"].items():
+        s = f["speed"]
+        lines.append(f"| flat SAC {name} | {s['mean']:.2f} | {s['episode_std']:.2f} | {s['within_episode_std']:.2f} | "
                      f"{f['mean_return']:.0f} ({f['std_return']:.0f}) | {_duration(f, period)} | {_falls(f, n)} | - | - |")
+    if result["over_seeds"]:
+        lines += ["", "## Over the training seeds (mean +- the 95% t-interval of the seeds' means)", "",
+                  "| policy | seeds | speed (m/s) | return | fell |", "|---|---|---|---|---|"]
+        for kind, label in (("meta", "meta-SAC"), ("flat", "flat SAC")):
+            if kind in result["over_seeds"]:
+                o = result["over_seeds"][kind]
+                seeds = len(o["seeds"])
+                lines.append(f"| {label} | {', '.join(o['seeds'])} | {mean_cell(o['speed_mean'], o['speed_ci95'], seeds)}"
+                             f" | {mean_cell(o['return_mean'], o['return_ci95'], seeds, digits=0)} | "
+                             f"{o['falls']}/{seeds * n} |")
     if "joint_velocity_overlap_with_flat_jog" in result:
         joints = result["joints"]
-        lines += ["", "## Joint velocities: overlap with the flat jog's distribution (1 = the same)", "",
+        lines += ["", f"## Joint velocities: overlap with the flat jog's distribution (flat SAC {result['best_flat']}, "
+                  "the highest return; 1 = the same)", "",
                   "| | " + " | ".join(joints) + " |", "|---" * (len(joints) + 1) + "|"]
         for label, row in result["joint_velocity_overlap_with_flat_jog"].items():
             lines.append(f"| {label} | " + " | ".join(f"{row[j]:.2f}" for j in joints) + " |")
@@ -407,7 +451,8 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--meta", nargs="+", default=[], metavar="CHECKPOINT",
                         help="jog meta-policy checkpoints (one per training seed)")
-    parser.add_argument("--flat", metavar="CHECKPOINT", help="a flat SAC jog checkpoint")
+    parser.add_argument("--flat", nargs="+", default=[], metavar="CHECKPOINT",
+                        help="flat SAC jog checkpoints (one per training seed)")
     parser.add_argument("--env", default=DEFAULT_ENV, help=f"the jog env (default {DEFAULT_ENV})")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
@@ -419,7 +464,7 @@ def main(argv=None) -> int:
     try:  # every input checked before the first episode
         check_episodes_and_seed(args.episodes, args.seed)
         weights = parse_weights(args.weights)
-        for directory in [*args.meta, *([args.flat] if args.flat else [])]:
+        for directory in [*args.meta, *args.flat]:
             if not (Path(directory) / "policy.json").is_file():
                 raise ValueError(f"{directory}: not a policy checkpoint (no policy.json)")
         out = Path(args.out)
@@ -433,15 +478,15 @@ def main(argv=None) -> int:
     write_json(out / "jog_failure.json", result)
     period = result["policy_period"]
     plot_speed_vs_weight(result, out / "speed_vs_weight.png")
-    plot_jog_episode({name: runs[name] for name in [*result["meta"], *(["flat SAC"] if args.flat else [])]},
+    plot_jog_episode({name: runs[name] for name in [*result["meta"], *(f"flat SAC {k}" for k in result["flat"])]},
                      result["targets"], period, out / "jog_episode.png")
     overlaps = result.get("joint_velocity_overlap_with_flat_jog", {})
     if overlaps:
         plot_joint_velocities(samples, result["joints"], overlaps, out / "joint_velocities.png")
-    best = result["best_meta"]
+    best, best_flat = result["best_meta"], result["best_flat"]
     gaits = {f"meta-policy {best}": result["meta"][best]["checkpoint"]} if best else {}
-    if args.flat:
-        gaits["flat SAC jog"] = args.flat
+    if best_flat:
+        gaits[f"flat SAC jog {best_flat}"] = result["flat"][best_flat]["checkpoint"]
     render_gaits(args.env, gaits, args.seed, out / "gaits.png")
     write_summary(result, out / "summary.md", command)
     print(f"wrote {out}/jog_failure.json, summary.md and the figures")

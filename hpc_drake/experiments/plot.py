@@ -246,7 +246,7 @@ def markdown(summary: dict, title: str) -> str:
         reach = e["steps_to_threshold_of_mean"]
         lines.append(
             f"| {e['task']} | {e['variant']} | {len(e['seeds'])} ({len(e['finished_seeds'])} finished) | {e['steps']} / {e['budget']} "
-            f"| {_mean_cell(e['final_success_mean'], e['final_success_ci95'], len(e['final_success_per_seed']))} "
+            f"| {mean_cell(e['final_success_mean'], e['final_success_ci95'], len(e['final_success_per_seed']))} "
             f"| {', '.join(f'{v:.2f}' for v in e['final_success_per_seed'])} "
             f"| {_held_out_cells(e)} "
             f"| {'not reached' if reach is None else reach} | {_wall_cell(e['wall_time_s_mean'])} "
@@ -263,7 +263,7 @@ def markdown(summary: dict, title: str) -> str:
                 lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} | - | - | - | - |")
                 continue
             per_seed = e["final_return_per_seed"]
-            final = _mean_cell(e["final_return_mean"], e["final_return_ci95"], len(per_seed), digits=0)
+            final = mean_cell(e["final_return_mean"], e["final_return_ci95"], len(per_seed), digits=0)
             lines.append(f"| {e['task']} | {e['variant']} | {len(e['seeds'])} ({len(e['finished_seeds'])} finished) "
                          f"| {e['steps']} / {e['budget']} | {final} | {', '.join(f'{v:.0f}' for v in per_seed)} "
                          f"| {_wall_cell(e['wall_time_s_mean'])} |")
@@ -281,11 +281,11 @@ def _held_out_cells(e: dict) -> str:
     if "held_out_success_mean" not in e:
         return "- | -"
     per_seed = ", ".join(f"{v:.2f}" for v in e["held_out_success_per_seed"])
-    cell = _mean_cell(e["held_out_success_mean"], e["held_out_success_ci95"], len(e["held_out_success_per_seed"]))
+    cell = mean_cell(e["held_out_success_mean"], e["held_out_success_ci95"], len(e["held_out_success_per_seed"]))
     return f"{cell} | {per_seed}"
 
 
-def _mean_cell(mean: float, ci95: float, seeds: int, digits: int = 2) -> str:
+def mean_cell(mean: float, ci95: float, seeds: int, digits: int = 2) -> str:
     """"mean +- half-width"; one seed has no interval (mean_and_ci's 0 is not a measured spread)."""
     return f"{mean:.{digits}f} +- {ci95:.{digits}f}" if seeds > 1 else f"{mean:.{digits}f} (one seed, no interval)"
 
