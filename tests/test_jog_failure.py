@@ -121,6 +121,8 @@ def test_several_flat_checkpoints_are_each_measured_and_summed_over(tmp_path):
 @pytest.mark.parametrize("argv, match", [
     (["--meta", "no/such/dir"], "no/such/dir: not a policy checkpoint"),
     (["--flat", str(ROOT / "training/checkpoints/walker_walk"), "no/flat/seed"], "no/flat/seed: not a policy checkpoint"),
+    (["--flat", str(ROOT / "training/checkpoints/walker_walk"), str(ROOT / "training/checkpoints/walker_walk")],
+     "--flat: two checkpoints share a run name (walker_walk, walker_walk)"),
     (["--weights", "0,0.5"], "--weights must lie in [0, 1] and include 0 and 1"),
     (["--weights", "0,x,1"], "--weights must be comma-separated numbers"),
     (["--episodes", "0"], "episodes must be a whole number >= 1"),

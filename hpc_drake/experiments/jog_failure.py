@@ -467,6 +467,11 @@ def main(argv=None) -> int:
         for directory in [*args.meta, *args.flat]:
             if not (Path(directory) / "policy.json").is_file():
                 raise ValueError(f"{directory}: not a policy checkpoint (no policy.json)")
+        for option, directories in (("--meta", args.meta), ("--flat", args.flat)):
+            names = [_run_name(d) for d in directories]  # each run's key in the result
+            if len(set(names)) < len(names):
+                raise ValueError(f"{option}: two checkpoints share a run name ({', '.join(names)}); "
+                                 "name each run's directory after its seed (RUN/seed_k/best)")
         out = Path(args.out)
         check_writable(out / "jog_failure.json", "--out")
     except ValueError as error:
