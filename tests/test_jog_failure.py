@@ -118,6 +118,12 @@ def test_several_flat_checkpoints_are_each_measured_and_summed_over(tmp_path):
     assert f"| flat SAC | walker_walk, walker_run | {o['speed_mean']:.2f} +- {o['speed_ci95']:.2f} |" in summary
 
 
+def test_measure_refuses_two_checkpoints_of_one_kind_with_one_run_name_before_any_episode():
+    walk = ROOT / "training/checkpoints/walker_walk"
+    with pytest.raises(ValueError, match="--flat: two checkpoints share a run name"):
+        jog_failure.measure([], [walk, walk], "no/such-env", episodes=1, seed=7)  # raised before the env is made
+
+
 @pytest.mark.parametrize("argv, match", [
     (["--meta", "no/such/dir"], "no/such/dir: not a policy checkpoint"),
     (["--flat", str(ROOT / "training/checkpoints/walker_walk"), "no/flat/seed"], "no/flat/seed: not a policy checkpoint"),

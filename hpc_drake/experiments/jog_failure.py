@@ -234,6 +234,7 @@ def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -
     plt = pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
     n = max(1, int(round(SMOOTHING_S / period)))
+    flat_count = 0  # the flat jogs' line styles in their own order
     for i, (name, run) in enumerate(episodes.items()):
         v = np.asarray(run["velocities"][0])
         t = (np.arange(len(v)) + 1) * period
@@ -242,7 +243,8 @@ def plot_jog_episode(episodes: dict, targets: dict, period: float, path: Path) -
         top.plot(t, v, color=color, alpha=0.15, linewidth=0.6)
         smooth = moving_average(v, n)
         top.plot(t[len(t) - len(smooth):], smooth, color=color, linewidth=1.6, label=name,
-                 linestyle=FLAT_LINE_STYLES[i % len(FLAT_LINE_STYLES)] if flat else "-")
+                 linestyle=FLAT_LINE_STYLES[flat_count % len(FLAT_LINE_STYLES)] if flat else "-")
+        flat_count += flat
         if len(run["weights"][0]):
             w = run["weights"][0][:, -1]
             if i == 0:  # the steps' own weights of one policy: they change within a stride
@@ -294,6 +296,7 @@ def measure(meta_dirs, flat_dirs, env_id: str, episodes: int, seed: int, weights
             log=print) -> tuple:
     """Run every measurement of the module doc; (result JSON, per-step runs, joint-velocity
     samples). env_kwargs: more kwargs of the fixed-weights env (e.g. primitives)."""
+    meta_names, flat_names = run_names(meta_dirs, "--meta"), run_names(flat_dirs, "--flat")  # before any episode
     env = make_env(env_id, {"mode": "meta", "deterministic": True, **(env_kwargs or {})})
     base = env.unwrapped
     columns, joint_names = joint_velocity_columns(env)
@@ -313,14 +316,12 @@ def measure(meta_dirs, flat_dirs, env_id: str, episodes: int, seed: int, weights
                 runs["walk" if w_run == 0.0 else "run"] = run
     finally:
         env.close()
-    for directory in meta_dirs:
-        name = _run_name(directory)
+    for name, directory in zip(meta_names, meta_dirs):
         runs[name] = _run_checkpoint(directory, episodes, seed)
         result["meta"][name] = {"checkpoint": str(directory), **summarise(runs[name])}
         log(f"  meta {name}: speed {result['meta'][name]['speed']['mean']:.2f} m/s, "
             f"return {result['meta'][name]['mean_return']:.0f}, weights {result['meta'][name]['mean_weights']}")
-    for directory in flat_dirs:
-        name = _run_name(directory)
+    for name, directory in zip(flat_names, flat_dirs):
         runs[f"flat SAC {name}"] = _run_checkpoint(directory, episodes, seed)
         result["flat"][name] = {"checkpoint": str(directory), **summarise(runs[f"flat SAC {name}"])}
         log(f"  flat {name}: speed {result['flat'][name]['speed']['mean']:.2f} m/s, "
@@ -383,6 +384,16 @@ def _run_name(directory) -> str:
     """seed_k of runs/.../seed_k/best (the training seed), else the directory's name."""
     path = Path(directory)
     return path.parent.name if path.name in ("best", "last") else path.name
+
+
+def run_names(directories, option: str) -> list[str]:
+    """Each checkpoint's run name (its key in the result), ValueError if two of one kind share one
+    (the second would replace the first)."""
+    names = [_run_name(d) for d in directories]
+    if len(set(names)) < len(names):
+        raise ValueError(f"{option}: two checkpoints share a run name ({', '.join(names)}); "
+                         "name each run's directory after its seed (RUN/seed_k/best)")
+    return names
 
 
 def _duration(record: dict, period: float) -> str:
@@ -467,11 +478,7 @@ def main(argv=None) -> int:
         for directory in [*args.meta, *args.flat]:
             if not (Path(directory) / "policy.json").is_file():
                 raise ValueError(f"{directory}: not a policy checkpoint (no policy.json)")
-        for option, directories in (("--meta", args.meta), ("--flat", args.flat)):
-            names = [_run_name(d) for d in directories]  # each run's key in the result
-            if len(set(names)) < len(names):
-                raise ValueError(f"{option}: two checkpoints share a run name ({', '.join(names)}); "
-                                 "name each run's directory after its seed (RUN/seed_k/best)")
+        run_names(args.meta, "--meta"), run_names(args.flat, "--flat")
         out = Path(args.out)
         check_writable(out / "jog_failure.json", "--out")
     except ValueError as error:
